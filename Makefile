@@ -1,0 +1,27 @@
+# Two set-up commands on a fresh machine (Python 3.11+ and make):
+#   make demo   - runs the default case and writes results/three-link-vacuum
+#   make test   - runs the test suite
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[test]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/finray run three-link-vacuum --out results/three-link-vacuum
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/mbd_step.py
+
+clean:
+	rm -rf $(VENV) results
