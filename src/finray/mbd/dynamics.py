@@ -1,0 +1,219 @@
+"""Hybrid dynamics of the floating tree (eqs. 4-7) and inverse dynamics.
+
+:func:`hybrid_dynamics` is the Khalil / Boyer-Porez algorithm written with
+Featherstone's spatial vectors (``methods.md`` sections 1.2-1.3; Featherstone,
+RBDA 2008, section 9.2):
+
+1. forward pass of velocities (eq. 11) and velocity-product accelerations
+   ``c_j = v_j x S_j qd_j`` (Boyer's ``zeta_j`` without the ``qdd`` term);
+2. backward pass: prescribed hinges accumulate the *composite* inertia
+   ``M*_a += Ad^T M*_j Ad`` and bias ``beta*_a += Ad^T (M*_j (S qdd_j + c_j) + beta*_j)``
+   (eq. 6, with ``beta_j - F_ext,j`` of eq. 4); free (passive or torque-driven)
+   hinges are projected out as in the articulated-body algorithm;
+3. base acceleration ``eta_dot_0 = -(M*_0)^{-1} beta*_0`` (eq. 7), generalised to
+   base DoFs that are partly prescribed or fixed in world axes: the constrained
+   rows are replaced by their known accelerations and the reaction is returned;
+4. forward pass of accelerations, free-hinge accelerations and the actuator
+   torque of every prescribed hinge ``tau_j = S_j^T (M*_j a_j + beta*_j)``.
+
+External wrenches ``f_ext`` are given per body in **world axes about the body
+origin**, ``[moment; force]`` (2D: ``[m_z, f_x, f_y]``); gravity and buoyancy are
+added from the model.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax.numpy as jnp
+
+from finray.mbd import spatial
+from finray.mbd.kinematics import (
+    base_velocity_map,
+    forward_kinematics,
+    hinge_subspace,
+)
+from finray.mbd.model import Model
+from finray.mbd.state import State, impose_prescribed
+
+__all__ = [
+    "Dynamics",
+    "hybrid_dynamics",
+    "inverse_dynamics",
+    "gravity_wrenches",
+    "hinge_torques_applied",
+    "base_bias_acceleration",
+]
+
+
+class Dynamics(NamedTuple):
+    base_acceleration: Any  # (n,) d/dt of the base [omega; v_O] in world axes
+    qdd: Any  # (N,) hinge accelerations (prescribed and free)
+    torque: Any  # (N,) hinge torques: actuator torque (prescribed) or applied torque (free)
+    base_reaction: Any  # (n,) generalised force of the base constraints, world axes
+    acceleration: Any  # (N, n) spatial acceleration of every body, body axes
+    joint_wrench: Any  # (N, n) wrench transmitted by each hinge to its subtree, body axes
+
+
+def gravity_wrenches(model: Model, poses):
+    """Weight at the centre of mass and buoyancy at the centre of buoyancy.
+
+    World axes, moment about each body origin: ``(R c) x (m g) - (R b) x (rho V g)``.
+    """
+    d = model.dim
+    g = model.gravity
+    out = []
+    for j in range(model.n_bodies):
+        R = poses[j, :d, :d]
+        w = model.mass[j] * g
+        b = -model.fluid_density * model.volume[j] * g
+        rc, rb = R @ model.com[j], R @ model.cob[j]
+        if d == 2:
+            m = spatial.cross2(rc, w) + spatial.cross2(rb, b)
+            out.append(jnp.concatenate([jnp.array([m]), w + b]))
+        else:
+            m = jnp.cross(rc, w) + jnp.cross(rb, b)
+            out.append(jnp.concatenate([m, w + b]))
+    return jnp.stack(out)
+
+
+def hinge_torques_applied(model: Model, state: State):
+    """Torque on every free hinge: spring, damper and torque law (zero elsewhere)."""
+    tau = jnp.zeros(model.n_bodies)
+    for j in model.free_hinges:
+        q, qd = state.q[j], state.qd[j]
+        t = -model.stiffness[j] * (q - model.rest_angle[j]) - model.damping[j] * qd
+        t = t + model.torque_laws[j](state.t, q, qd)
+        tau = tau.at[j].set(t)
+    return tau
+
+
+def base_bias_acceleration(model: Model, R, nu):
+    """``c_0 = dB/dt nu``: body-axes base acceleration at zero ``d nu / dt``."""
+    v0 = base_velocity_map(model, R) @ nu
+    if model.dim == 2:
+        w, vx, vy = v0[0], v0[1], v0[2]
+        return jnp.array([0.0, w * vy, -w * vx])
+    return jnp.concatenate([jnp.zeros(3), -jnp.cross(v0[:3], v0[3:])])
+
+
+def _body_wrenches(model: Model, kin, f_ext):
+    """External plus gravity wrenches in body axes about each body origin."""
+    d = model.dim
+    fw = gravity_wrenches(model, kin.poses)
+    if f_ext is not None:
+        fw = fw + jnp.asarray(f_ext, dtype=float)
+    Rs = kin.poses[:, :d, :d]
+    return jnp.stack(
+        [spatial.world_axes_transform(Rs[j]).T @ fw[j] for j in range(model.n_bodies)]
+    )
+
+
+def hybrid_dynamics(model: Model, state: State, f_ext=None) -> Dynamics:
+    """Base and free-hinge accelerations, and actuator torques (eqs. 4-7, 11).
+
+    ``f_ext``: (N, n) external wrench per body, world axes, about the body origin.
+    Prescribed entries of ``state`` are imposed from their laws first.
+    """
+    state, qdd_presc, base_acc_presc = impose_prescribed(model, state)
+    kin = forward_kinematics(model, state)
+    n, nv, r = model.n_bodies, model.nv, model.root
+    fb = _body_wrenches(model, kin, f_ext)
+    tau_free = hinge_torques_applied(model, state)
+
+    S = [None] * n
+    c = [jnp.zeros(nv)] * n
+    IA = [None] * n
+    pA = [None] * n
+    for j in model.order:
+        vj = kin.v[j]
+        IA[j] = model.inertia[j]
+        pA[j] = spatial.crf(vj) @ (model.inertia[j] @ vj) - fb[j]  # beta_j - F_ext (eq. 4)
+        if j != r:
+            S[j] = hinge_subspace(model, j)
+            c[j] = spatial.crm(vj) @ (S[j] * state.qd[j])
+
+    U, D, u = {}, {}, {}
+    for j in reversed(model.order[1:]):  # backward recursion (eq. 6)
+        a = model.parent[j]
+        if model.is_free_hinge(j):
+            U[j] = IA[j] @ S[j]
+            D[j] = S[j] @ U[j]
+            u[j] = tau_free[j] - S[j] @ pA[j]
+            Ia = IA[j] - jnp.outer(U[j], U[j]) / D[j]
+            pa = pA[j] + Ia @ c[j] + U[j] * (u[j] / D[j])
+        else:
+            Ia = IA[j]
+            pa = pA[j] + IA[j] @ (c[j] + S[j] * qdd_presc[j])
+        Xj = kin.X[j]
+        IA[a] = IA[a] + Xj.T @ Ia @ Xj
+        pA[a] = pA[a] + Xj.T @ pa
+
+    # base (eq. 7), in world-axes generalised coordinates nu with v_0 = B nu
+    R0 = kin.poses[r, : model.dim, : model.dim]
+    B = base_velocity_map(model, R0)
+    c0 = base_bias_acceleration(model, R0, state.velocity)
+    M = B.T @ IA[r] @ B
+    b = B.T @ (IA[r] @ c0 + pA[r])
+    free = jnp.asarray(model.free_base_dofs, dtype=int)
+    cons = jnp.asarray(model.constrained_base_dofs, dtype=int)
+    nu_dot = base_acc_presc
+    if len(model.free_base_dofs):
+        rhs = -b[free]
+        if len(model.constrained_base_dofs):
+            rhs = rhs - M[jnp.ix_(free, cons)] @ base_acc_presc[cons]
+        nu_dot = nu_dot.at[free].set(jnp.linalg.solve(M[jnp.ix_(free, free)], rhs))
+    reaction = M @ nu_dot + b
+    if len(model.free_base_dofs):
+        reaction = reaction.at[free].set(0.0)
+
+    acc = [None] * n
+    acc[r] = B @ nu_dot + c0
+    qdd = qdd_presc
+    tau = tau_free
+    wrench = [None] * n
+    wrench[r] = IA[r] @ acc[r] + pA[r]
+    for j in model.order[1:]:  # forward recursion of accelerations
+        ap = kin.X[j] @ acc[model.parent[j]] + c[j]
+        if model.is_free_hinge(j):
+            qdd = qdd.at[j].set((u[j] - U[j] @ ap) / D[j])
+        acc[j] = ap + S[j] * qdd[j]
+        wrench[j] = IA[j] @ acc[j] + pA[j]
+        if not model.is_free_hinge(j):
+            tau = tau.at[j].set(S[j] @ wrench[j])
+    return Dynamics(nu_dot, qdd, tau, reaction, jnp.stack(acc), jnp.stack(wrench))
+
+
+def inverse_dynamics(model: Model, state: State, base_acceleration, qdd, f_ext=None):
+    """Recursive Newton-Euler: the forces that produce given accelerations.
+
+    Returns ``(base_force, tau)``: the generalised force (world axes, conjugate to
+    ``nu``) that must act on the base and the torque at every hinge, for the state
+    as given (nothing is imposed) and accelerations ``d nu/dt`` and ``qdd``.
+    """
+    kin = forward_kinematics(model, state)
+    n, r = model.n_bodies, model.root
+    fb = _body_wrenches(model, kin, f_ext)
+    R0 = kin.poses[r, : model.dim, : model.dim]
+    B = base_velocity_map(model, R0)
+    acc = [None] * n
+    f = [None] * n
+    S = [None] * n
+    acc[r] = B @ base_acceleration + base_bias_acceleration(model, R0, state.velocity)
+    for j in model.order:
+        if j != r:
+            S[j] = hinge_subspace(model, j)
+            vj = kin.v[j]
+            acc[j] = (
+                kin.X[j] @ acc[model.parent[j]]
+                + spatial.crm(vj) @ (S[j] * state.qd[j])
+                + S[j] * qdd[j]
+            )
+        vj = kin.v[j]
+        f[j] = model.inertia[j] @ acc[j] + spatial.crf(vj) @ (model.inertia[j] @ vj) - fb[j]
+    tau = jnp.zeros(n)
+    for j in reversed(model.order[1:]):
+        tau = tau.at[j].set(S[j] @ f[j])
+        a = model.parent[j]
+        f[a] = f[a] + kin.X[j].T @ f[j]
+    return B.T @ f[r], tau
