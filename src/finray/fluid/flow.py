@@ -1,0 +1,413 @@
+"""One incompressible Navier-Stokes step on the MAC grid, chunks of steps, and the driver.
+
+Equations (lab-frame velocity ``u`` on a grid translating with the frame velocity ``U_f``, so the
+transport velocity is ``u - U_f`` and no fictitious force appears; methods.md 4.4):
+
+    du/dt + div((u - U_f) (x) u) = -grad p + nu lap u,   div u = chi div u_s,
+
+with bodies imposed by implicit Brinkman penalisation (Gazzola et al. 2011).  Time stepping is a
+strong-stability-preserving Runge-Kutta scheme (Shu & Osher 1988; ``rk2`` = Heun, ``rk3``) with one
+penalisation and one exact projection per stage (the "projection per stage" fractional-step RK of
+e.g. Le & Moin 1991):
+
+    v_i = a_i u^n + b_i (v_{i-1} + dt R(v_{i-1}, t + c_{i-1} dt))     (R: convection + diffusion)
+    v_i <- boundary faces at t + c_i dt;  penalise;  project onto div v_i = chi div u_s.
+
+The pressure reported is ``sum_i w_i phi_i / dt`` with ``w_i = prod_{j>i} b_j`` (the weight with
+which stage ``i``'s projection enters ``u^{n+1}``); the same weights sum the penalisation
+increments for the momentum-exchange force.
+
+A step is a pure function (no data-dependent Python control flow, no ``while_loop``), so it can be
+``jit``-ed, ``scan``-ned (:func:`run_chunk`) and differentiated.  The time step is chosen between
+chunks (:func:`stable_dt`), on the device; :func:`simulate` is the host loop that checks inputs and
+stops with the step and place where the velocity first becomes non-finite.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from functools import partial
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from finray.fluid import immersed
+from finray.fluid.advection import SCHEMES, convective_flux
+from finray.fluid.diffusion import viscous_flux
+from finray.fluid.grid import FluidError, Grid, _take, cell_average, divergence, pad_component
+from finray.fluid.poisson import pressure_projection
+
+__all__ = [
+    "FlowState", "FlowParams", "StepConfig", "StepInfo", "momentum_rhs", "step", "run_chunk",
+    "stable_dt", "simulate", "initial_state", "params", "CFL_MAX",
+]
+
+#: largest advective CFL number (sum over axes of |u| dt / h) the schemes are run at
+CFL_MAX = 1.0
+#: viscous limit dt <= FOURIER * h^2 / (d nu) (RK2/RK3 on the 3-point Laplacian: 0.5 is the bound)
+FOURIER = 0.4
+
+_TABLEAUX = {  # a_i, b_i, c_i (stage end times), SSP form
+    "rk2": ((0.0, 0.5), (1.0, 0.5), (1.0, 1.0)),
+    "rk3": ((0.0, 0.75, 1.0 / 3.0), (1.0, 0.25, 2.0 / 3.0), (1.0, 0.5, 1.0)),
+}
+
+
+class FlowState(NamedTuple):
+    """Velocity (face tuple), kinematic pressure (cells) of the last step, time (scalar)."""
+
+    u: tuple
+    p: jax.Array
+    t: jax.Array
+
+
+class FlowParams(NamedTuple):
+    """Differentiable parameters: kinematic viscosity, frame velocity (d,), fluid density."""
+
+    nu: jax.Array
+    frame_velocity: jax.Array
+    rho: jax.Array
+
+
+@dataclasses.dataclass(frozen=True)
+class StepConfig:
+    """Static choices: advection scheme, time scheme, penalisation factor ``lam`` (inf allowed)."""
+
+    advection: str = "quick"
+    time_scheme: str = "rk2"
+    lam: float = math.inf
+    lift: tuple = (2.0, 3.0)
+
+    def __post_init__(self):
+        if self.advection not in SCHEMES:
+            raise FluidError(f"unknown advection scheme {self.advection!r}; valid: {', '.join(SCHEMES)}")
+        if self.time_scheme not in _TABLEAUX:
+            raise FluidError(f"unknown time scheme {self.time_scheme!r}; valid: {', '.join(_TABLEAUX)}")
+        if not self.lam > 0:
+            raise FluidError(f"penalisation factor lam must be positive (inf allowed), got {self.lam}")
+
+
+class StepInfo(NamedTuple):
+    """Per-step record: time after the step, max |u|, max |div u - target| over all stages, forces."""
+
+    t: jax.Array
+    umax: jax.Array
+    max_div: jax.Array
+    forces: immersed.Forces | None
+
+
+def params(grid: Grid, nu, frame_velocity=None, rho=1.0) -> FlowParams:
+    """Build :class:`FlowParams` in the grid's dtype, checking that ``nu`` is positive."""
+    if not isinstance(nu, jax.core.Tracer):
+        nu_v = float(np.asarray(nu))
+        if not (np.isfinite(nu_v) and nu_v > 0):
+            raise FluidError(f"kinematic viscosity must be positive and finite, got {nu_v}")
+    fv = jnp.zeros((grid.ndim,), grid.dtype) if frame_velocity is None else \
+        jnp.broadcast_to(jnp.asarray(frame_velocity, grid.dtype), (grid.ndim,))
+    return FlowParams(jnp.asarray(nu, grid.dtype), fv, jnp.asarray(rho, grid.dtype))
+
+
+def initial_state(grid: Grid, u=None, t=0.0, project: bool = True) -> FlowState:
+    """State from a face velocity tuple (zeros by default), boundary faces set and projected."""
+    u = grid.zeros_velocity() if u is None else tuple(jnp.asarray(c, grid.dtype) for c in u)
+    for a in range(grid.ndim):
+        if tuple(u[a].shape) != grid.face_shape(a):
+            raise FluidError(f"velocity component {a} must have shape {grid.face_shape(a)}, got {u[a].shape}")
+    t = jnp.asarray(t, grid.dtype)
+    u = set_boundary_faces(u, grid, t)
+    if project:
+        u, _ = pressure_projection(u, grid)
+    return FlowState(u, jnp.zeros(grid.shape, grid.dtype), t)
+
+
+# ------------------------------------------------------------------------------------------------
+# boundary faces
+# ------------------------------------------------------------------------------------------------
+
+def _set_layer(x, axis, index, value):
+    idx = [slice(None)] * x.ndim
+    idx[axis] = index
+    return x.at[tuple(idx)].set(value)
+
+
+def set_boundary_faces(u, grid: Grid, t):
+    """Impose the normal velocity on wall (0) and inflow (given) boundary faces."""
+    out = list(u)
+    for a in range(grid.ndim):
+        if grid.is_periodic(a):
+            continue
+        for side in (0, 1):
+            kind = grid.kind(a, side)
+            if kind in ("noslip", "slip"):
+                out[a] = _set_layer(out[a], a, 0 if side == 0 else -1, 0.0)
+            elif kind == "inflow":
+                out[a] = _set_layer(out[a], a, 0 if side == 0 else -1,
+                                    grid.bc_value(a, side, t)[a].astype(out[a].dtype))
+    return tuple(out)
+
+
+def _outflow_tendency(ua, a, grid, uf_a):
+    """Convective outflow ``du/dt + U_c du/dn = 0`` on the outflow faces of component ``a``.
+
+    ``U_c`` is the mean outward normal velocity relative to the grid over the face (>= 0).
+    Returns the tendency on the two boundary layers (lo, hi); zero on non-outflow faces.
+    """
+    h = grid.h
+    n = ua.shape[a]
+    res = []
+    for side in (0, 1):
+        if grid.kind(a, side) != "outflow":
+            res.append(None)
+            continue
+        b0 = _take(ua, a, 0, 1) if side == 0 else _take(ua, a, n - 1, n)
+        b1 = _take(ua, a, 1, 2) if side == 0 else _take(ua, a, n - 2, n - 1)
+        sgn = -1.0 if side == 0 else 1.0
+        uc = jnp.maximum(jnp.mean(sgn * (b0 - uf_a)), 0.0)
+        res.append(-uc * (b0 - b1) / h)
+    return res
+
+
+# ------------------------------------------------------------------------------------------------
+# momentum right-hand side
+# ------------------------------------------------------------------------------------------------
+
+def momentum_rhs(u, grid: Grid, t, nu, frame_velocity, scheme: str = "quick"):
+    """Convection + diffusion tendency ``-div((u - U_f) (x) u - nu grad u)`` for every face.
+
+    Conservative finite-volume form on the MAC grid (Harlow & Welch 1965): the flux of ``u_a`` is
+    evaluated at cell centres (direction ``a``) and at cell edges (other directions) with the
+    transport velocity interpolated there.  Boundary faces of walls/inflow get zero tendency (their
+    value is imposed); outflow faces get the convective outflow tendency.
+    """
+    d, h = grid.ndim, grid.h
+    out = []
+    for a in range(d):
+        ua = u[a]
+        tend = jnp.zeros_like(ua)
+        for b in range(d):
+            P = pad_component(ua, a, b, grid, t, ng=2)
+            L = P.shape[b]
+            qm1, q0, q1, q2 = (_take(P, b, k, L - 3 + k) for k in range(4))
+            if b == a:
+                vel = 0.5 * (q0 + q1) - frame_velocity[a]
+            else:
+                Q = pad_component(u[b], b, a, grid, t, ng=1)
+                m = ua.shape[a]
+                vb = 0.5 * (_take(Q, a, 0, m) + _take(Q, a, 1, m + 1))
+                if grid.is_periodic(b):
+                    vb = jnp.concatenate([vb, _take(vb, b, 0, 1)], axis=b)
+                vel = vb - frame_velocity[b]
+            flux = convective_flux(qm1, q0, q1, q2, vel, scheme) + viscous_flux(q0, q1, nu, h)
+            tend = tend - (_take(flux, b, 1, None) - _take(flux, b, 0, -1)) / h
+        if not grid.is_periodic(a):
+            n = ua.shape[a]
+            ob = _outflow_tendency(ua, a, grid, frame_velocity[a])
+            for side, layer in ((0, 0), (1, n - 1)):
+                val = 0.0 if ob[side] is None else jnp.squeeze(ob[side], axis=a)
+                tend = _set_layer(tend, a, layer, val)
+        out.append(tend)
+    return tuple(out)
+
+
+# ------------------------------------------------------------------------------------------------
+# one step
+# ------------------------------------------------------------------------------------------------
+
+def _max_abs(u):
+    return jnp.max(jnp.stack([jnp.max(jnp.abs(c)) for c in u]))
+
+
+def step(state: FlowState, dt, grid: Grid, prm: FlowParams, bodies: immersed.Bodies | None = None,
+         config: StepConfig = StepConfig(), bodies_prev: immersed.Bodies | None = None):
+    """Advance ``state`` by ``dt``; returns ``(new_state, StepInfo)``.
+
+    ``bodies`` (masks and solid velocities at ``t + dt``) are penalised in every stage and their
+    forces computed; ``bodies_prev`` (the same bodies at ``t``), if given, adds the unsteady
+    internal-momentum term ``rho d/dt sum chi u_s h^d`` to the momentum-exchange force.
+    """
+    a_s, b_s, c_s = _TABLEAUX[config.time_scheme]
+    dt = jnp.asarray(dt, grid.dtype)
+    t0 = state.t
+    un = immersed.union(bodies, grid) if bodies is not None else None
+    target = immersed.divergence_source(bodies, un, grid) if bodies is not None else None
+    u0 = state.u
+    v = u0
+    t_prev = t0
+    phis, incs, divs = [], [], []
+    for i in range(len(a_s)):
+        R = momentum_rhs(v, grid, t_prev, prm.nu, prm.frame_velocity, config.advection)
+        v = tuple(a_s[i] * x0 + b_s[i] * (x + dt * r) for x0, x, r in zip(u0, v, R))
+        t_i = t0 + c_s[i] * dt
+        v = set_boundary_faces(v, grid, t_i)
+        if bodies is not None:
+            v, inc = immersed.penalize(v, un, dt, config.lam)
+            incs.append(inc)
+        v, phi = pressure_projection(v, grid, target)
+        dv = divergence(v, grid)
+        divs.append(jnp.max(jnp.abs(dv if target is None else dv - target)))
+        phis.append(phi)
+        t_prev = t_i
+    n = len(a_s)
+    w = [float(np.prod(b_s[i + 1:])) for i in range(n)]
+    p = sum(wi * phi for wi, phi in zip(w, phis)) / dt
+    forces = None
+    if bodies is not None:
+        inc = tuple(sum(w[i] * incs[i][a] for i in range(n)) for a in range(grid.ndim))
+        Fpen, Mpen = immersed.penalty_forces(inc, dt, bodies, un, grid, prm.rho)
+        if bodies_prev is not None:
+            dF, dM = _internal_momentum_rate(bodies, bodies_prev, grid, dt, prm.rho)
+            Fpen, Mpen = Fpen + dF, Mpen + dM
+        Fp, Fv, Mp, Mv = immersed.surface_forces(v, p, bodies, un, grid, prm.nu, prm.rho, config.lift)
+        forces = immersed.Forces(Fp, Fv, Fpen, Mp, Mv, Mpen)
+    new = FlowState(v, p, t0 + dt)
+    return new, StepInfo(new.t, _max_abs(v), jnp.max(jnp.stack(divs)), forces)
+
+
+def _internal_momentum_rate(b1, b0, grid, dt, rho):
+    """``rho d/dt sum_faces chi_k u_s,k h^d`` per body (and its moment), by a backward difference."""
+    def mom(b):
+        un = immersed.union(b, grid)
+        inc = tuple(-c * s for c, s in zip(un.chi_face, un.us_face))  # -(momentum) as "increment"
+        return immersed.penalty_forces(inc, 1.0, b, un, grid, rho)
+
+    F1, M1 = mom(b1)
+    F0, M0 = mom(b0)
+    return (F1 - F0) / dt, (M1 - M0) / dt
+
+
+# ------------------------------------------------------------------------------------------------
+# chunks and time-step control
+# ------------------------------------------------------------------------------------------------
+
+@partial(jax.jit, static_argnames=("n_steps", "config", "bodies_fn"))
+def run_chunk(state: FlowState, dt, grid: Grid, prm: FlowParams, n_steps: int,
+              bodies: immersed.Bodies | None = None, config: StepConfig = StepConfig(),
+              bodies_fn: Callable | None = None):
+    """``n_steps`` steps of size ``dt`` as one ``lax.scan``; returns ``(state, StepInfo stacked)``.
+
+    Bodies are either fixed (``bodies``) or given by a static function ``bodies_fn(t) -> Bodies``
+    evaluated at the end of each step (prescribed motion; the internal-momentum term of the
+    momentum-exchange force is then included).
+    """
+    def body(s, _):
+        if bodies_fn is not None:
+            b1, b0 = bodies_fn(s.t + dt), bodies_fn(s.t)
+            return step(s, dt, grid, prm, b1, config, bodies_prev=b0)
+        return step(s, dt, grid, prm, bodies, config)
+
+    return jax.lax.scan(body, state, None, length=n_steps)
+
+
+@jax.jit
+def _dt_limits(u, grid: Grid, prm: FlowParams):
+    h = grid.h
+    speed = sum(jnp.max(jnp.abs(u[a] - prm.frame_velocity[a])) for a in range(grid.ndim))
+    for a in range(grid.ndim):  # boundary velocities also move fluid
+        for side in (0, 1):
+            if grid.kind(a, side) in ("inflow", "noslip"):
+                speed = jnp.maximum(speed, jnp.sum(jnp.abs(grid.bc_value(a, side, 0.0) - prm.frame_velocity)))
+    dt_adv = h / jnp.maximum(speed, 1e-30)
+    dt_visc = FOURIER * h * h / (grid.ndim * prm.nu)
+    return dt_adv, dt_visc
+
+
+def stable_dt(state: FlowState, grid: Grid, prm: FlowParams, cfl: float = 0.5, dt_max=None) -> float:
+    """Largest ``dt`` with ``dt sum_a max|u_a - U_f,a| / h <= cfl`` and the viscous limit.
+
+    Computed on the device from the current state (between chunks) and returned to the host.
+    """
+    _check_cfl(cfl)
+    dt_adv, dt_visc = _dt_limits(state.u, grid, prm)
+    dt = min(float(cfl * dt_adv), float(dt_visc))
+    if dt_max is not None:
+        dt = min(dt, float(dt_max))
+    return dt
+
+
+def _check_cfl(cfl):
+    if not (np.isfinite(cfl) and 0 < cfl <= CFL_MAX):
+        raise FluidError(f"CFL number {cfl} can never be met by a stable run: it must lie in "
+                         f"(0, {CFL_MAX}] for the {'/'.join(SCHEMES)} schemes with RK2/RK3")
+
+
+def _nonfinite_report(state: FlowState, grid: Grid, step_index: int, t) -> str:
+    u = [np.asarray(c) for c in state.u]
+    for a, c in enumerate(u):
+        bad = ~np.isfinite(c)
+        if bad.any():
+            idx = np.unravel_index(np.argmax(bad), c.shape)
+            x = [grid.coords(b, staggered=(b == a))[idx[b]] for b in range(grid.ndim)]
+            return (f"velocity became non-finite at step {step_index} (t = {float(t):.6g}): "
+                    f"u_{'xyz'[a]} at face index {tuple(int(i) for i in idx)}, position "
+                    f"({', '.join(f'{v:.4g}' for v in x)})")
+    return f"velocity became non-finite at step {step_index} (t = {float(t):.6g})"
+
+
+def simulate(state: FlowState, grid: Grid, prm: FlowParams, t_end: float | None = None,
+             n_steps: int | None = None, dt: float | None = None, cfl: float = 0.5,
+             chunk: int = 200, bodies=None, bodies_fn=None, config: StepConfig = StepConfig(),
+             dt_min: float = 0.0, callback: Callable | None = None):
+    """Host loop: run until ``t_end`` (or for ``n_steps``), choosing ``dt`` between chunks.
+
+    ``dt`` fixes the step (checked against the CFL and viscous limits); otherwise the step is the
+    stable one at ``cfl`` recomputed before every chunk.  After each chunk the velocity is checked:
+    a non-finite value stops the run with a :class:`FluidError` naming the step and the place where
+    it first appeared.  Returns ``(state, list of per-chunk StepInfo)``.
+    """
+    _check_cfl(cfl)
+    nu = float(np.asarray(prm.nu))
+    if not (np.isfinite(nu) and nu > 0):
+        raise FluidError(f"kinematic viscosity must be positive and finite, got {nu}")
+    if (t_end is None) == (n_steps is None):
+        raise FluidError("give exactly one of t_end and n_steps")
+    if bodies is not None:
+        immersed.validate_bodies(grid, bodies)
+    if bodies_fn is not None:
+        immersed.validate_bodies(grid, bodies_fn(state.t))
+    if dt is not None:
+        dt_adv, dt_visc = (float(x) for x in _dt_limits(state.u, grid, prm))
+        if not dt > 0:
+            raise FluidError(f"time step must be positive, got {dt}")
+        if dt > dt_visc * 1.0000001:
+            raise FluidError(f"dt = {dt:.4g} exceeds the viscous stability limit {dt_visc:.4g}")
+        if dt > CFL_MAX * dt_adv:
+            raise FluidError(f"dt = {dt:.4g} gives CFL {dt / dt_adv:.3g} > {CFL_MAX} at the start; "
+                             "this CFL can never be met")
+    history = []
+    done = 0
+    t = float(state.t)
+    while True:
+        if t_end is not None:
+            remaining = t_end - t
+            if remaining <= 1e-12 * max(1.0, abs(t_end)):
+                break
+        elif done >= n_steps:
+            break
+        h_dt = dt if dt is not None else stable_dt(state, grid, prm, cfl)
+        if not (np.isfinite(h_dt) and h_dt > dt_min):
+            raise FluidError(f"stable time step {h_dt:.3g} at t = {t:.6g} is below dt_min = {dt_min:.3g}: "
+                             f"the CFL {cfl} cannot be met (the velocity has grown too large)")
+        if t_end is not None:
+            need = int(math.ceil(remaining / h_dt - 1e-9))
+            n = min(chunk, need)
+            if n == need:
+                h_dt = remaining / n
+        else:
+            n = min(chunk, n_steps - done)
+        new, info = run_chunk(state, h_dt, grid, prm, n, bodies, config, bodies_fn)
+        umax = np.asarray(info.umax)
+        if not np.all(np.isfinite(umax)):
+            k = int(np.argmax(~np.isfinite(umax)))
+            # rerun up to the first bad step to locate where it happened
+            bad, _ = run_chunk(state, h_dt, grid, prm, k + 1, bodies, config, bodies_fn)
+            raise FluidError(_nonfinite_report(bad, grid, done + k + 1, t + (k + 1) * h_dt))
+        state = new
+        history.append(info)
+        done += n
+        t = float(state.t)
+        if callback is not None:
+            callback(state, info)
+    return state, history

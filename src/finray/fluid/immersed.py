@@ -1,0 +1,313 @@
+"""Immersed bodies: smoothed masks, Brinkman penalisation, divergence source, body forces.
+
+A body is data: a smoothed mask ``chi`` at cell centres (1 inside, 0 outside), a solid velocity
+field ``u_s`` on the faces (rigid motion plus any deformation velocity, which need not be
+divergence-free) and a reference point for moments.  Several bodies are stacked along a leading
+axis (:class:`Bodies`); the solver uses the *union* mask (pointwise maximum) and gives each cell or
+face to the body with the largest mask there (CUP2D ownership rule, methods.md 2.2).
+
+References: Angot, Bruneau & Fabrie 1999 (penalisation); Gazzola et al. 2011, J. Comput. Phys. 230,
+7093 (implicit penalisation, ``-chi div u_s`` in the Poisson source); methods.md 3.1 (surface-stress
+force on the smoothed interface), 3.2 (momentum exchange) and 4.2 (compatibility correction).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.scipy.ndimage import map_coordinates
+
+from finray.fluid.grid import FluidError, Grid, _take, cell_average, divergence, face_average
+
+__all__ = [
+    "Bodies", "Forces", "mask_from_sdf", "rigid_velocity", "make_bodies", "validate_bodies",
+    "union", "penalize", "divergence_source", "surface_forces", "penalty_forces",
+]
+
+
+class Bodies(NamedTuple):
+    """Stacked bodies: ``chi`` (nb, *cells), ``velocity`` tuple of (nb, *face_shape(a)), ``center`` (nb, d)."""
+
+    chi: jax.Array
+    velocity: tuple
+    center: jax.Array
+
+    @property
+    def count(self) -> int:
+        return self.chi.shape[0]
+
+
+class Forces(NamedTuple):
+    """Per-body hydrodynamic force (nb, d) and moment ((nb,) in 2D, (nb, 3) in 3D) on each body.
+
+    ``pressure``/``viscous``: surface-stress integral on the smoothed interface (methods.md 3.1);
+    ``penalty``: penalisation momentum exchange (3.2), the total force, as a cross-check.
+    """
+
+    pressure: jax.Array
+    viscous: jax.Array
+    penalty: jax.Array
+    moment_pressure: jax.Array
+    moment_viscous: jax.Array
+    moment_penalty: jax.Array
+
+    @property
+    def total(self):
+        return self.pressure + self.viscous
+
+
+def mask_from_sdf(sdf, h: float, width: float = 1.0, dtype=None):
+    """Smoothed Heaviside of a signed distance (negative inside): ``chi = 1 - H_eps(sdf)``.
+
+    ``H_eps(s) = 0`` for ``s < -eps``, ``1`` for ``s > eps`` and
+    ``(1 + s/eps + sin(pi s / eps)/pi)/2`` between, with ``eps = width * h``: the mollified
+    Heaviside of Peskin (2002, Acta Numerica) / Towers (2009), a transition over ``2 width`` cells.
+    """
+    sdf = jnp.asarray(sdf, dtype)
+    eps = width * h
+    s = jnp.clip(sdf / eps, -1.0, 1.0)
+    return 1.0 - 0.5 * (1.0 + s + jnp.sin(np.pi * s) / np.pi)
+
+
+def rigid_velocity(grid: Grid, center, velocity, omega=None):
+    """Rigid-body velocity ``U + Omega x (x - c)`` sampled on the faces (a face-velocity tuple).
+
+    ``omega`` is a scalar in 2D, a 3-vector in 3D.
+    """
+    dt = grid.dtype
+    c = jnp.asarray(center, dt)
+    U = jnp.broadcast_to(jnp.asarray(velocity, dt), (grid.ndim,))
+    out = []
+    for a in range(grid.ndim):
+        x = grid.face_centers(a)
+        r = [x[b] - c[b] for b in range(grid.ndim)]
+        ua = jnp.full(grid.face_shape(a), U[a], dt)
+        if omega is not None:
+            w = jnp.asarray(omega, dt)
+            if grid.ndim == 2:
+                ua = ua + (-w * r[1] if a == 0 else w * r[0])
+            else:
+                b, e = (a + 1) % 3, (a + 2) % 3
+                ua = ua + w[b] * r[e] - w[e] * r[b]
+        out.append(ua)
+    return tuple(out)
+
+
+def make_bodies(grid: Grid, chis, velocities, centers) -> Bodies:
+    """Stack per-body masks (cells), face velocity tuples and moment reference points."""
+    dt = grid.dtype
+    chi = jnp.stack([jnp.asarray(c, dt) for c in chis])
+    vel = tuple(jnp.stack([jnp.asarray(v[a], dt) for v in velocities]) for a in range(grid.ndim))
+    return Bodies(chi, vel, jnp.asarray(np.asarray(centers, dtype=float), dt).reshape(len(chis), grid.ndim))
+
+
+def validate_bodies(grid: Grid, bodies: Bodies, min_cells: float = 1.0) -> None:
+    """Host-side checks: right shapes, mask in [0, 1], body inside the domain and resolved.
+
+    A body must not touch a non-periodic boundary (its mask must vanish in the outermost cell
+    layer), must have cells with ``chi >= 1/2`` and a thickness ``2 V / S`` (the thickness of a
+    plate, the radius of a disk) of at least ``min_cells`` cells, ``S`` estimated from the band.
+    """
+    chi = np.asarray(bodies.chi)
+    if chi.ndim != grid.ndim + 1 or chi.shape[1:] != grid.shape:
+        raise FluidError(f"body masks must have shape (nbodies, *{grid.shape}), got {chi.shape}")
+    for a in range(grid.ndim):
+        want = (chi.shape[0],) + grid.face_shape(a)
+        if tuple(bodies.velocity[a].shape) != want:
+            raise FluidError(f"solid velocity component {a} must have shape {want}, "
+                             f"got {tuple(bodies.velocity[a].shape)}")
+    if not np.all(np.isfinite(chi)) or chi.min() < 0 or chi.max() > 1:
+        raise FluidError("body masks must be finite and within [0, 1]")
+    for k in range(chi.shape[0]):
+        c = chi[k]
+        if c.max() < 0.5:
+            raise FluidError(f"body {k} is outside the domain or thinner than the grid can represent "
+                             f"(its mask never reaches 1/2 on this grid)")
+        for a in range(grid.ndim):
+            if grid.is_periodic(a):
+                continue
+            for side, name in ((0, "-"), (1, "+")):
+                layer = np.take(c, 0 if side == 0 else c.shape[a] - 1, axis=a)
+                if layer.max() > 0:
+                    raise FluidError(f"body {k} reaches the domain boundary {'xyz'[a]}{name}: "
+                                     f"it is (partly) outside the domain")
+        inside = np.count_nonzero(c >= 0.5) * grid.h ** grid.ndim
+        band = np.count_nonzero((c > 0.02) & (c < 0.98)) * grid.h ** grid.ndim
+        surface = band / (1.8 * grid.h)  # the band is ~1.8 cells wide for width = 1
+        thickness = 2.0 * inside / max(surface, 1e-300) / grid.h
+        if thickness < min_cells:
+            raise FluidError(f"body {k} is about {thickness:.1f} cells thick (2 V/S); the grid is too "
+                             f"coarse for it (need at least {min_cells})")
+
+
+class Union(NamedTuple):
+    chi: jax.Array          # union mask, cells
+    owner: jax.Array        # owning body per cell (int)
+    chi_face: tuple         # union mask per face component
+    us_face: tuple          # owner's solid velocity per face component
+    owner_face: tuple       # owning body per face
+
+
+def union(bodies: Bodies, grid: Grid) -> Union:
+    """Union mask (max over bodies) with ownership of cells and faces, and the union solid velocity."""
+    chi = jnp.max(bodies.chi, axis=0)
+    owner = jnp.argmax(bodies.chi, axis=0)
+    cf, us, of = [], [], []
+    for a in range(grid.ndim):
+        fa = jax.vmap(lambda c: face_average(c, a, grid))(bodies.chi)
+        o = jnp.argmax(fa, axis=0)
+        cf.append(jnp.max(fa, axis=0))
+        us.append(jnp.take_along_axis(bodies.velocity[a], o[None], axis=0)[0])
+        of.append(o)
+    return Union(chi, owner, tuple(cf), tuple(us), tuple(of))
+
+
+def penalize(u, un: Union, dt, lam: float):
+    """Implicit Brinkman penalisation ``u <- (u + lam dt chi u_s) / (1 + lam dt chi)``.
+
+    Written as ``u + alpha (u_s - u)``, ``alpha = lam dt chi / (1 + lam dt chi)``.  For
+    ``lam = inf`` the limit is taken on the solid *fraction* of each face, ``alpha = chi``: the solid
+    part of a face moves with ``u_s``, the fluid part keeps ``u`` (the mollified mask acts as the
+    volume fraction).  Returns ``(u_new, increment)``; ``increment`` is the momentum added per unit
+    volume (used for the momentum-exchange force).
+    """
+    out, inc = [], []
+    for ua, ca, sa in zip(u, un.chi_face, un.us_face):
+        if np.isinf(lam):
+            alpha = ca
+        else:
+            k = lam * dt * ca
+            alpha = k / (1 + k)
+        d = alpha * (sa - ua)
+        out.append(ua + d)
+        inc.append(d)
+    return tuple(out), tuple(inc)
+
+
+def divergence_source(bodies: Bodies, un: Union, grid: Grid):
+    """Poisson source ``chi div u_s`` per owned cell, with the compatibility correction.
+
+    Each body's source is shifted by a constant times its mask so that it integrates to zero over
+    the body (CUP3D ``KernelFinalizePerimeters``; methods.md 2.2 pitfall 3, 4.2): a deformation
+    velocity that is not divergence-free then moves fluid without changing the body volume.
+    """
+    nb = bodies.count
+    divs = jnp.stack([divergence(tuple(v[k] for v in bodies.velocity), grid) for k in range(nb)])
+    ids = jnp.arange(nb).reshape((nb,) + (1,) * grid.ndim)
+    own = (un.owner[None] == ids) & (un.chi[None] > 0)
+    w = jnp.where(own, bodies.chi, 0.0)
+    axes = tuple(range(1, grid.ndim + 1))
+    s = w * divs
+    corr = jnp.sum(s, axis=axes) / jnp.maximum(jnp.sum(w, axis=axes), 1e-30)
+    return jnp.sum(s - corr.reshape((nb,) + (1,) * grid.ndim) * w, axis=0)
+
+
+def _cross(r, f, d):
+    if d == 2:
+        return r[..., 0] * f[..., 1] - r[..., 1] * f[..., 0]
+    return jnp.cross(r, f)
+
+
+def _central(c, axis, grid):
+    h = grid.h
+    if grid.is_periodic(axis):
+        return (jnp.roll(c, -1, axis) - jnp.roll(c, 1, axis)) / (2 * h)
+    n = c.shape[axis]
+    ext = jnp.concatenate([_take(c, axis, 0, 1), c, _take(c, axis, n - 1, n)], axis=axis)
+    return (_take(ext, axis, 2, None) - _take(ext, axis, 0, -2)) / (2 * h)
+
+
+def strain_rate(u, grid: Grid):
+    """Rate of strain ``D = (grad u + grad u^T)/2`` at cell centres, array (d, d, *cells)."""
+    d, h = grid.ndim, grid.h
+    G = [[None] * d for _ in range(d)]
+    for a in range(d):
+        ua = u[a]
+        G[a][a] = (jnp.roll(ua, -1, a) - ua) / h if grid.is_periodic(a) else \
+            (_take(ua, a, 1, None) - _take(ua, a, 0, -1)) / h
+        uc = cell_average(ua, a, grid)
+        for b in range(d):
+            if b != a:
+                G[a][b] = _central(uc, b, grid)
+    return jnp.stack([jnp.stack([0.5 * (G[a][b] + G[b][a]) for b in range(d)]) for a in range(d)])
+
+
+def _owned(un: Union, nb: int, d: int):
+    ids = jnp.arange(nb).reshape((nb,) + (1,) * d)
+    return ((un.owner[None] == ids) & (un.chi[None] > 0)).astype(un.chi.dtype)
+
+
+def surface_forces(u, p, bodies: Bodies, un: Union, grid: Grid, nu, rho=1.0, lift=(2.0, 3.0)):
+    """Pressure and viscous force and moment per body from the surface-stress integral.
+
+    ``F_p = sum_c omega_k p grad(chi) h^d`` and ``F_v = -sum_c omega_k 2 nu D^fluid grad(chi) h^d``
+    (times ``rho``; methods.md 3.1), ``chi`` the union mask, ``omega_k`` ownership.  ``D^fluid`` is
+    taken on the fluid side: sampled (bilinear) at ``lift[0]`` and ``lift[1]`` cells along the
+    outward normal ``-grad chi/|grad chi|`` and extrapolated linearly back to the cell (the "lifted
+    surface" of Verma et al. 2017, simplified), so the smeared velocity inside the penalised band
+    does not enter the shear stress.
+    """
+    d, h = grid.ndim, grid.h
+    gchi = jnp.stack([_central(un.chi, a, grid) for a in range(d)], axis=-1)  # (*cells, d)
+    norm = jnp.sqrt(jnp.sum(gchi ** 2, axis=-1, keepdims=True))
+    n = -gchi / jnp.where(norm > 0, norm, 1.0)
+    D = strain_rate(u, grid)
+    idx = jnp.meshgrid(*[jnp.arange(s, dtype=u[0].dtype) for s in grid.shape], indexing="ij")
+
+    def sample(delta):
+        coords = [idx[a] + delta * n[..., a] for a in range(d)]
+        return jnp.stack([jnp.stack([map_coordinates(D[a, b], coords, order=1, mode="nearest")
+                                     for b in range(d)]) for a in range(d)])
+
+    l1, l2 = lift
+    D1, D2 = sample(l1), sample(l2)
+    Dw = D1 + (D1 - D2) * (l1 / (l2 - l1))
+    dV = h ** d
+    fp = rho * p[..., None] * gchi * dV
+    fv = -rho * 2 * nu * jnp.einsum("ab...,...b->...a", Dw, gchi) * dV
+    own = _owned(un, bodies.count, d)
+    x = jnp.stack(grid.cell_centers(), axis=-1).astype(u[0].dtype)
+    axes = tuple(range(1, d + 1))
+    Fp = jnp.einsum("k...,...a->ka", own, fp)
+    Fv = jnp.einsum("k...,...a->ka", own, fv)
+    r = x[None] - bodies.center.reshape((bodies.count,) + (1,) * d + (d,))
+
+    def moment(f):
+        m = _cross(r, jnp.broadcast_to(f[None], r.shape), d)
+        if d == 2:
+            return jnp.sum(own * m, axis=axes)
+        return jnp.sum(own[..., None] * m, axis=axes)
+
+    Mp, Mv = moment(fp), moment(fv)
+    return Fp, Fv, Mp, Mv
+
+
+def penalty_forces(increment, dt, bodies: Bodies, un: Union, grid: Grid, rho=1.0):
+    """Force and moment on each body from the penalisation momentum exchange (methods.md 3.2).
+
+    ``increment`` is the momentum per unit volume the penalisation added to the fluid during the
+    step (a face tuple); the force on body ``k`` is ``-rho sum_faces omega_k increment h^d / dt``.
+    The unsteady internal term ``rho d/dt sum chi u_s h^d`` is added by the caller for moving bodies.
+    """
+    d, nb = grid.ndim, bodies.count
+    dV = grid.h ** d
+    ids = jnp.arange(nb).reshape((nb,) + (1,) * d)
+    F = []
+    M = 0.0
+    for a in range(d):
+        own = ((un.owner_face[a][None] == ids) & (un.chi_face[a][None] > 0)).astype(increment[a].dtype)
+        fa = -rho * increment[a] * dV / dt                      # force density on the bodies
+        F.append(jnp.sum(own * fa[None], axis=tuple(range(1, d + 1))))
+        x = grid.face_centers(a)
+        r = [x[b][None] - bodies.center[:, b].reshape((nb,) + (1,) * d) for b in range(d)]
+        # moment contribution of a force along axis a: r x (f e_a)
+        if d == 2:
+            M = M + jnp.sum(own * fa[None] * (r[0] if a == 1 else -r[1]), axis=(1, 2))
+        else:
+            e = np.eye(3)[a]
+            comp = [r[1] * e[2] - r[2] * e[1], r[2] * e[0] - r[0] * e[2], r[0] * e[1] - r[1] * e[0]]
+            M = M + jnp.stack([jnp.sum(own * fa[None] * c, axis=(1, 2, 3)) for c in comp], axis=-1)
+    return jnp.stack(F, axis=-1), M
