@@ -333,22 +333,21 @@ def _check_cfl(cfl):
                          f"(0, {CFL_MAX}] for the {'/'.join(SCHEMES)} schemes with RK2/RK3")
 
 
-def _nonfinite_report(state: FlowState, grid: Grid, step_index: int, t) -> str:
+def _nonfinite_report(state: FlowState, grid: Grid, step_index: int, t, finite: bool = False) -> str:
     u = [np.asarray(c) for c in state.u]
-    for a, c in enumerate(u):
-        bad = ~np.isfinite(c)
-        if bad.any():
-            idx = np.unravel_index(np.argmax(bad), c.shape)
-            x = [grid.coords(b, staggered=(b == a))[idx[b]] for b in range(grid.ndim)]
-            return (f"velocity became non-finite at step {step_index} (t = {float(t):.6g}): "
-                    f"u_{'xyz'[a]} at face index {tuple(int(i) for i in idx)}, position "
-                    f"({', '.join(f'{v:.4g}' for v in x)})")
-    return f"velocity became non-finite at step {step_index} (t = {float(t):.6g})"
+    what = "became non-finite" if not finite else "blew up (|u| dt / h > 2: numerically unstable)"
+    score = [np.where(np.isfinite(c), np.abs(c), np.inf) for c in u]
+    a = int(np.argmax([s.max() for s in score]))
+    idx = np.unravel_index(np.argmax(score[a]), u[a].shape)
+    x = [grid.coords(b, staggered=(b == a))[idx[b]] for b in range(grid.ndim)]
+    return (f"velocity {what} at step {step_index} (t = {float(t):.6g}): u_{'xyz'[a]} = "
+            f"{u[a][idx]:.3g} at face index {tuple(int(i) for i in idx)}, position "
+            f"({', '.join(f'{v:.4g}' for v in x)})")
 
 
 def simulate(state: FlowState, grid: Grid, prm: FlowParams, t_end: float | None = None,
              n_steps: int | None = None, dt: float | None = None, cfl: float = 0.5,
-             chunk: int = 200, bodies=None, bodies_fn=None, config: StepConfig = StepConfig(),
+             chunk: int = 100, bodies=None, bodies_fn=None, config: StepConfig = StepConfig(),
              dt_min: float = 0.0, callback: Callable | None = None):
     """Host loop: run until ``t_end`` (or for ``n_steps``), choosing ``dt`` between chunks.
 
@@ -382,7 +381,7 @@ def simulate(state: FlowState, grid: Grid, prm: FlowParams, t_end: float | None 
     while True:
         if t_end is not None:
             remaining = t_end - t
-            if remaining <= 1e-12 * max(1.0, abs(t_end)):
+            if remaining <= 1e-6 * max(1.0, abs(t_end)):
                 break
         elif done >= n_steps:
             break
@@ -391,7 +390,8 @@ def simulate(state: FlowState, grid: Grid, prm: FlowParams, t_end: float | None 
             raise FluidError(f"stable time step {h_dt:.3g} at t = {t:.6g} is below dt_min = {dt_min:.3g}: "
                              f"the CFL {cfl} cannot be met (the velocity has grown too large)")
         if t_end is not None:
-            need = int(math.ceil(remaining / h_dt - 1e-9))
+            # a last step shorter than ~dt/100 would amplify round-off (p = phi / dt); absorb it
+            need = max(1, int(math.ceil(remaining / h_dt - 1e-2)))
             n = min(chunk, need)
             if n == need:
                 h_dt = remaining / n
@@ -399,15 +399,18 @@ def simulate(state: FlowState, grid: Grid, prm: FlowParams, t_end: float | None 
             n = min(chunk, n_steps - done)
         new, info = run_chunk(state, h_dt, grid, prm, n, bodies, config, bodies_fn)
         umax = np.asarray(info.umax)
-        if not np.all(np.isfinite(umax)):
-            k = int(np.argmax(~np.isfinite(umax)))
+        courant = umax * h_dt / grid.h
+        broken = ~np.isfinite(umax) | (courant > 2.0 * CFL_MAX)
+        if broken.any():
+            k = int(np.argmax(broken))
             # rerun up to the first bad step to locate where it happened
             bad, _ = run_chunk(state, h_dt, grid, prm, k + 1, bodies, config, bodies_fn)
-            raise FluidError(_nonfinite_report(bad, grid, done + k + 1, t + (k + 1) * h_dt))
+            raise FluidError(_nonfinite_report(bad, grid, done + k + 1, t + (k + 1) * h_dt,
+                                               finite=bool(np.isfinite(umax[k]))))
         state = new
         history.append(info)
         done += n
-        t = float(state.t)
+        t = t + n * h_dt  # host time in float64 (state.t may be float32)
         if callback is not None:
             callback(state, info)
     return state, history

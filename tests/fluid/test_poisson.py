@@ -1,0 +1,101 @@
+"""Pressure solver: transforms against scipy.fft, exact inversion, exact projection (methods.md 4.1)."""
+
+import itertools
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.fft as sfft
+
+from finray.fluid import Grid, divergence, laplacian, pressure_projection, solve_poisson
+from finray.fluid import poisson
+
+from conftest import AXIS_PAIRS, random_velocity
+
+
+@pytest.mark.parametrize("n", [5, 8, 13])
+@pytest.mark.parametrize("name, ref", [
+    ("dct2", lambda x: sfft.dct(x, 2, norm="ortho", axis=0)),
+    ("idct2", lambda x: sfft.idct(x, 2, norm="ortho", axis=0)),
+    ("dst2", lambda x: sfft.dst(x, 2, norm="ortho", axis=0)),
+    ("idst2", lambda x: sfft.idst(x, 2, norm="ortho", axis=0)),
+    ("dct4", lambda x: sfft.dct(x, 4, norm="ortho", axis=0)),
+    ("dst4", lambda x: sfft.dst(x, 4, norm="ortho", axis=0)),
+])
+def test_transforms_match_scipy(name, ref, n, rng):
+    x = rng.standard_normal((n, 3))
+    for dt, tol in ((jnp.float64, 1e-13), (jnp.float32, 2e-6)):
+        got = np.asarray(getattr(poisson, name)(jnp.asarray(x, dt), axis=0))
+        assert got.dtype == np.dtype(dt)  # no silent precision change (methods.md pitfall 8)
+        np.testing.assert_allclose(got, ref(x), atol=tol * np.abs(x).sum())
+
+
+@pytest.mark.parametrize("kind", ["fft", "dct2", "dst2", "dct4", "dst4"])
+def test_eigenvalues_are_those_of_the_3_point_operator(kind):
+    """Dense check: the transform diagonalises the 1D MAC Laplacian with the tabulated eigenvalues."""
+    n, h = 9, 0.3
+    bcs = {"fft": ("periodic", "periodic"), "dct2": ("noslip", "slip"), "dst2": ("outflow", "outflow"),
+           "dct4": ("noslip", "outflow"), "dst4": ("outflow", "inflow")}[kind]
+    if kind == "dst4":
+        bcs = ("outflow", "slip")
+    g = Grid((n, 4), h, [bcs, ("periodic", "periodic")], dtype=jnp.float64)
+    assert poisson.axis_transform(g, 0) == kind
+    # dense operator along x from the grid's own laplacian
+    A = np.stack([np.asarray(laplacian(jnp.asarray(np.outer(e, np.ones(4))), g))[:, 0]
+                  for e in np.eye(n)], axis=1)
+    lam = poisson.eigenvalues(n, h, kind)
+    np.testing.assert_allclose(np.sort(np.linalg.eigvalsh(0.5 * (A + A.T))), np.sort(lam), atol=1e-10)
+
+
+GRIDS_2D = list(itertools.product(AXIS_PAIRS, AXIS_PAIRS))
+GRIDS_3D = [(("periodic", "periodic"), ("noslip", "outflow"), ("slip", "slip")),
+            (("outflow", "outflow"), ("periodic", "periodic"), ("noslip", "noslip")),
+            (("outflow", "slip"), ("noslip", "noslip"), ("outflow", "noslip"))]
+
+
+@pytest.mark.parametrize("bcs", GRIDS_2D + GRIDS_3D)
+def test_solver_inverts_discrete_laplacian(bcs, rng):
+    shape = (12, 10) if len(bcs) == 2 else (8, 6, 7)
+    g = Grid(shape, 0.1, list(bcs), dtype=jnp.float64)
+    p = rng.standard_normal(shape)
+    if g.pressure_singular:
+        p -= p.mean()
+    q = solve_poisson(laplacian(jnp.asarray(p), g), g)
+    np.testing.assert_allclose(np.asarray(q), p, atol=1e-11)
+
+
+@pytest.mark.parametrize("bcs", GRIDS_2D + GRIDS_3D)
+@pytest.mark.parametrize("dtype, tol", [(jnp.float32, 5e-6), (jnp.float64, 2e-14)])
+def test_projection_divergence_is_round_off(bcs, dtype, tol, rng):
+    """Random O(1) face velocities: dimensionless max |div u| h / max |u| after one projection.
+
+    (A random field is the worst case: |div u| ~ 50 before projection.  The absolute 1e-5 float32
+    bound of the issue is checked on flows in test_flow.py.)
+    """
+    shape = (16, 12) if len(bcs) == 2 else (8, 6, 7)
+    g = Grid(shape, 1.0 / 16, list(bcs), dtype=dtype)
+    u = random_velocity(g, rng, dtype)
+    v, phi = pressure_projection(u, g)
+    assert v[0].dtype == np.dtype(dtype) and phi.dtype == np.dtype(dtype)
+    d0 = float(jnp.max(jnp.abs(divergence(u, g))))
+    d1 = float(jnp.max(jnp.abs(divergence(v, g))))
+    assert d0 > 10.0  # the test field is far from solenoidal
+    umax = max(float(jnp.max(jnp.abs(c))) for c in v)
+    assert d1 * g.h / umax <= tol, (d0, d1)
+
+
+def test_projection_keeps_solenoidal_field_and_is_idempotent(rng):
+    g = Grid((16, 12), 0.1, [("noslip", "outflow"), ("periodic", "periodic")], dtype=jnp.float64)
+    v, _ = pressure_projection(random_velocity(g, rng, jnp.float64), g)
+    w, phi = pressure_projection(v, g)
+    for a, b in zip(v, w):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-12)
+    assert float(jnp.max(jnp.abs(phi))) < 1e-12
+
+
+def test_projection_with_target_divergence(rng):
+    g = Grid((16, 16), 0.1, [("periodic", "periodic")] * 2, dtype=jnp.float64)
+    target = rng.standard_normal(g.shape)
+    target -= target.mean()
+    v, _ = pressure_projection(random_velocity(g, rng, jnp.float64), g, jnp.asarray(target))
+    np.testing.assert_allclose(np.asarray(divergence(v, g)), target, atol=1e-11)
