@@ -75,7 +75,8 @@ def impose_prescribed(model: Model, state: State):
     accelerations (zero for free hinges) and the base generalized acceleration of
     the constrained components (zero for free ones).
     """
-    t = jnp.asarray(state.t, dtype=float)
+    state = State(*(jnp.asarray(x, dtype=float) for x in state))
+    t = state.t
     n = model.n_bodies
     q, qd = state.q, state.qd
     qdd = jnp.zeros(n)

@@ -1,0 +1,74 @@
+"""Flow diagnostics at cell centres: vorticity, Q-criterion, divergence, kinetic energy, enstrophy.
+
+Definitions: vorticity ``omega = curl u``; ``Q = (|W|^2 - |S|^2)/2`` with ``S``, ``W`` the symmetric
+and antisymmetric parts of ``grad u`` (Hunt, Wray & Moin 1988); kinetic energy
+``1/2 sum |u|^2 h^d`` (per unit density); enstrophy ``1/2 sum |omega|^2 h^d``.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from finray.fluid.grid import Grid, _take, cell_average
+from finray.fluid.grid import divergence as _divergence
+from finray.fluid.immersed import _central
+
+__all__ = ["velocity_gradient", "vorticity", "q_criterion", "divergence", "kinetic_energy", "enstrophy"]
+
+
+def velocity_gradient(u, grid: Grid):
+    """``G[a][b] = d u_a / d x_b`` at cell centres, array (d, d, *cells)."""
+    d, h = grid.ndim, grid.h
+    rows = []
+    for a in range(d):
+        ua = u[a]
+        uc = cell_average(ua, a, grid)
+        row = []
+        for b in range(d):
+            if b == a:
+                row.append((jnp.roll(ua, -1, a) - ua) / h if grid.is_periodic(a)
+                           else (_take(ua, a, 1, None) - _take(ua, a, 0, -1)) / h)
+            else:
+                row.append(_central(uc, b, grid))
+        rows.append(jnp.stack(row))
+    return jnp.stack(rows)
+
+
+def vorticity(u, grid: Grid):
+    """Vorticity at cell centres: a scalar field in 2D, (3, *cells) in 3D."""
+    G = velocity_gradient(u, grid)
+    if grid.ndim == 2:
+        return G[1, 0] - G[0, 1]
+    return jnp.stack([G[2, 1] - G[1, 2], G[0, 2] - G[2, 0], G[1, 0] - G[0, 1]])
+
+
+def q_criterion(u, grid: Grid):
+    """Q = (|W|^2 - |S|^2) / 2 (Hunt, Wray & Moin 1988); positive in vortex cores."""
+    G = velocity_gradient(u, grid)
+    S = 0.5 * (G + jnp.swapaxes(G, 0, 1))
+    W = 0.5 * (G - jnp.swapaxes(G, 0, 1))
+    return 0.5 * (jnp.sum(W ** 2, axis=(0, 1)) - jnp.sum(S ** 2, axis=(0, 1)))
+
+
+def divergence(u, grid: Grid):
+    """Discrete (MAC) divergence at cell centres."""
+    return _divergence(u, grid)
+
+
+def kinetic_energy(u, grid: Grid):
+    """``1/2 sum_faces u_a^2 h^d`` (each component on its own faces; boundary faces weighted 1/2)."""
+    tot = 0.0
+    for a, ua in enumerate(u):
+        w = jnp.ones(ua.shape[a], ua.dtype)
+        if not grid.is_periodic(a):
+            w = w.at[0].set(0.5).at[-1].set(0.5)
+        shp = [1] * grid.ndim
+        shp[a] = -1
+        tot = tot + jnp.sum(w.reshape(shp) * ua ** 2)
+    return 0.5 * tot * grid.h ** grid.ndim
+
+
+def enstrophy(u, grid: Grid):
+    """``1/2 sum |omega|^2 h^d`` with the cell-centred vorticity."""
+    w = vorticity(u, grid)
+    return 0.5 * jnp.sum(w ** 2) * grid.h ** grid.ndim

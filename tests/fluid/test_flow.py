@@ -1,0 +1,154 @@
+"""Time step: Taylor-Green / Beltrami decay (exact solutions), orders, divergence, energy, gradients.
+
+Exact solutions used:
+* 2D Taylor-Green vortex u = (sin x cos y, -cos x sin y) e^{-2 nu t} (Taylor & Green 1937), exact
+  for the Navier-Stokes equations in a 2 pi periodic box.
+* Its semi-discrete counterpart: the sampled Taylor-Green mode is an eigenvector of the 3-point
+  Laplacian with eigenvalue -2 k_h^2, k_h = (2/h) sin(h/2), and (checked below) its central-scheme
+  convective term is a discrete gradient, so the exact solution of the *spatially discrete* system
+  is the same mode decaying as e^{-2 nu k_h^2 t}: any remaining error is the time-stepping error.
+* 3D Arnold-Beltrami-Childress flow u = (sin z + cos y, sin x + cos z, sin y + cos x) e^{-nu t}
+  (a Beltrami field, curl u = u, so u . grad u = grad |u|^2/2; Ethier & Steinman 1994 discuss such
+  exact 3D solutions).
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from finray.fluid import Grid, divergence, pressure_projection
+from finray.fluid import diagnostics, flow
+
+TWO_PI = 2 * np.pi
+
+
+def tgv_grid(n, dtype):
+    return Grid((n, n), TWO_PI / n, [("periodic", "periodic")] * 2, dtype=dtype)
+
+
+def tgv(g, amp=1.0):
+    return g.velocity_from_function(lambda x, y: (amp * np.sin(x) * np.cos(y), -amp * np.cos(x) * np.sin(y)))
+
+
+def run_tgv(n, dt, T, nu, dtype=jnp.float64, **cfg):
+    g = tgv_grid(n, dtype)
+    st = flow.initial_state(g, tgv(g))
+    st, info = flow.run_chunk(st, dt, g, flow.params(g, nu), int(round(T / dt)), None,
+                              flow.StepConfig(**cfg))
+    return g, st, info
+
+
+def max_err(u, v):
+    return max(float(jnp.max(jnp.abs(a - b))) for a, b in zip(u, v))
+
+
+def orders(errs):
+    return [np.log2(errs[i] / errs[i + 1]) for i in range(len(errs) - 1)]
+
+
+def test_tgv2d_space_order_default_scheme():
+    """Limited QUICK + RK2 against the exact decay; dt small so the spatial error dominates."""
+    nu, T = 0.05, 1.0
+    errs = []
+    for n in (16, 32, 64):
+        g, st, _ = run_tgv(n, 0.01, T, nu)
+        errs.append(max_err(st.u, tuple(c * np.exp(-2 * nu * T) for c in tgv(g))))
+    assert min(orders(errs)) >= 1.9, errs
+
+
+def test_tgv2d_central_scheme_is_second_order_and_gradient_exact():
+    nu, T = 0.05, 1.0
+    g = tgv_grid(16, jnp.float64)
+    R = flow.momentum_rhs(tgv(g), g, 0.0, 0.0, jnp.zeros(2), "central")
+    PR, _ = pressure_projection(R, g)
+    assert max(float(jnp.max(jnp.abs(c))) for c in PR) < 1e-13  # convective term = discrete gradient
+    errs = []
+    for n in (16, 32, 64):
+        g, st, _ = run_tgv(n, 0.01, T, nu, advection="central")
+        errs.append(max_err(st.u, tuple(c * np.exp(-2 * nu * T) for c in tgv(g))))
+    assert min(orders(errs)) >= 1.9, errs
+
+
+@pytest.mark.parametrize("scheme, order", [("rk2", 1.9), ("rk3", 2.9)])
+def test_tgv2d_time_order_against_semi_discrete_exact(scheme, order):
+    n, nu, T = 16, 1.0, 0.32
+    h = TWO_PI / n
+    kh2 = (2.0 / h * np.sin(h / 2)) ** 2
+    errs = []
+    for dt in (0.04, 0.02, 0.01):
+        g, st, _ = run_tgv(n, dt, T, nu, advection="central", time_scheme=scheme)
+        errs.append(max_err(st.u, tuple(c * np.exp(-2 * nu * kh2 * T) for c in tgv(g))))
+    assert min(orders(errs)) >= order, errs
+
+
+def test_tgv2d_time_order_default_scheme_self_convergence():
+    """Limited QUICK is not exactly gradient-preserving, so use Richardson: |u_dt - u_dt/2|."""
+    sols = [run_tgv(16, dt, 0.32, 1.0)[1].u for dt in (0.04, 0.02, 0.01, 0.005)]
+    d = [max_err(sols[i], sols[i + 1]) for i in range(3)]
+    assert min(orders(d)) >= 1.9, d
+
+
+def test_float32_divergence_after_every_projection_and_energy_decay():
+    nu, dt = 0.02, 0.05
+    g = tgv_grid(32, jnp.float32)
+    st = flow.initial_state(g, tgv(g))
+    prm = flow.params(g, nu)
+    st, info = flow.run_chunk(st, dt, g, prm, 40, None, flow.StepConfig())
+    assert st.u[0].dtype == jnp.float32
+    assert float(jnp.max(info.max_div)) <= 1e-5  # every stage of every step
+    T = float(st.t)
+    ke = float(diagnostics.kinetic_energy(st.u, g))
+    ke0 = float(diagnostics.kinetic_energy(tgv(g), g))
+    # exact: KE(t) = KE(0) e^{-4 nu t}; KE(0) = (2 pi)^2 / 4 for unit amplitude
+    np.testing.assert_allclose(ke0, TWO_PI ** 2 / 4, rtol=1e-5)
+    np.testing.assert_allclose(ke, ke0 * np.exp(-4 * nu * T), rtol=2e-3)
+
+
+def test_beltrami_3d_space_order():
+    nu, T, dt = 0.1, 0.5, 0.01
+
+    def abc(x, y, z):
+        return (np.sin(z) + np.cos(y), np.sin(x) + np.cos(z), np.sin(y) + np.cos(x))
+
+    errs = []
+    for n in (12, 24):
+        g = Grid((n,) * 3, TWO_PI / n, [("periodic", "periodic")] * 3, dtype=jnp.float64)
+        u0 = g.velocity_from_function(abc)
+        st, info = flow.run_chunk(flow.initial_state(g, u0), dt, g, flow.params(g, nu),
+                                  int(round(T / dt)), None, flow.StepConfig())
+        errs.append(max_err(st.u, tuple(c * np.exp(-nu * T) for c in u0)))
+        assert float(jnp.max(info.max_div)) < 1e-12
+    assert orders(errs)[0] >= 1.9, errs
+
+
+def test_moving_frame_is_galilean():
+    """Lab velocity TGV + U0 on a grid translating with U0: the grid sees the decaying TGV at rest."""
+    nu, T, dt = 0.05, 0.5, 0.01
+    U0 = np.array([0.7, -0.3])
+    g = tgv_grid(32, jnp.float64)
+    u0 = tuple(c + U0[a] for a, c in enumerate(tgv(g)))
+    st, _ = flow.run_chunk(flow.initial_state(g, u0), dt, g, flow.params(g, nu, frame_velocity=U0),
+                           int(round(T / dt)), None, flow.StepConfig())
+    ex = tuple(c * np.exp(-2 * nu * T) + U0[a] for a, c in enumerate(tgv(g)))
+    _, ref, _ = run_tgv(32, dt, T, nu)  # same scheme, frame at rest: same error
+    assert max_err(st.u, ex) < 2 * max_err(ref.u, tuple(c * np.exp(-2 * nu * T) for c in tgv(g))) + 1e-12
+
+
+def test_gradient_of_kinetic_energy_wrt_viscosity_matches_finite_difference():
+    g = tgv_grid(16, jnp.float64)
+    u0 = tgv(g)
+
+    def ke(nu):
+        st = flow.FlowState(u0, jnp.zeros(g.shape), jnp.asarray(0.0))
+        prm = flow.FlowParams(nu, jnp.zeros(2), jnp.asarray(1.0))
+        st, _ = flow.run_chunk(st, 0.05, g, prm, 10)
+        return diagnostics.kinetic_energy(st.u, g)
+
+    nu = 0.05
+    grad = float(jax.grad(ke)(jnp.asarray(nu)))
+    eps = 1e-5
+    fd = (float(ke(jnp.asarray(nu + eps))) - float(ke(jnp.asarray(nu - eps)))) / (2 * eps)
+    # exact continuum value for comparison of sign and size: d/dnu KE0 e^{-4 nu t} = -4 t KE
+    assert grad < 0
+    np.testing.assert_allclose(grad, fd, rtol=1e-6)
