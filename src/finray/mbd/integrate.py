@@ -11,6 +11,7 @@ every Runge-Kutta stage (reduced-order fluid models, drag laws).
 
 from __future__ import annotations
 
+from functools import partial
 from typing import Any, Callable, NamedTuple
 
 import jax
@@ -106,21 +107,28 @@ def simulate(
     """Integrate ``n_outputs * steps_per_output`` steps; returns ``(final, records)``.
 
     ``records`` is a :class:`Record` whose leaves have a leading axis of length
-    ``n_outputs + 1`` (the initial state first). Jit-compiled with ``lax.scan``.
+    ``n_outputs + 1`` (the initial state first). One jit-compiled ``lax.scan``;
+    the compiled program is cached per model topology and chunk shape, so calling
+    it again chunk after chunk does not recompile.
     """
+    if callable(f_ext):
+        return _run(model, state, jnp.asarray(dt, dtype=float), None, n_outputs, steps_per_output, f_ext)
+    fx = None if f_ext is None else jnp.asarray(f_ext, dtype=float)
+    return _run(model, state, jnp.asarray(dt, dtype=float), fx, n_outputs, steps_per_output, None)
 
-    @jax.jit
-    def run(model, state):
-        def inner(s, _):
-            return rk4_step(model, s, dt, f_ext), None
 
-        def outer(s, _):
-            s, _ = jax.lax.scan(inner, s, None, length=steps_per_output)
-            return s, record(model, s, f_ext)
+@partial(jax.jit, static_argnums=(4, 5, 6))
+def _run(model, state, dt, f_array, n_outputs, steps_per_output, wrench_fn):
+    f_ext = wrench_fn if wrench_fn is not None else f_array
 
-        first = record(model, state, f_ext)
-        final, recs = jax.lax.scan(outer, state, None, length=n_outputs)
-        recs = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, recs)
-        return final, recs
+    def inner(s, _):
+        return rk4_step(model, s, dt, f_ext), None
 
-    return run(model, state)
+    def outer(s, _):
+        s, _ = jax.lax.scan(inner, s, None, length=steps_per_output)
+        return s, record(model, s, f_ext)
+
+    first = record(model, state, f_ext)
+    final, recs = jax.lax.scan(outer, state, None, length=n_outputs)
+    recs = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, recs)
+    return final, recs

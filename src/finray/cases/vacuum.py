@@ -1,0 +1,100 @@
+"""Running a multibody model without fluid, in chunks, with progress and outputs."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+import finray
+from finray.errors import CaseError
+from finray.io.output import timeseries_columns, write_csv, write_json
+from finray.mbd import Model, State, simulate
+from finray.mbd.integrate import Record
+
+__all__ = ["run_model", "records_table", "check_positive"]
+
+
+def check_positive(params: dict, case: str, *names: str):
+    for n in names:
+        v = params[n]
+        if not (isinstance(v, (int, float)) and v > 0 and np.isfinite(v)):
+            raise CaseError(f"case {case!r}: parameter {n!r} must be positive, got {v!r}")
+
+
+def records_table(model: Model, recs: Record) -> tuple[list[str], np.ndarray]:
+    """Rows of ``timeseries.csv`` from simulation records."""
+    d = model.dim
+    st = recs.state
+    t = np.asarray(st.t)[:, None]
+    pos = np.asarray(st.position)
+    ori = np.asarray(st.orientation)
+    vel = np.asarray(st.velocity)
+    com = np.asarray(recs.com)
+    hinges = list(model.order[1:])
+    q = np.asarray(st.q)[:, hinges]
+    tau = np.asarray(recs.torque)[:, hinges]
+    hq = np.empty((t.shape[0], 2 * len(hinges)))
+    hq[:, 0::2], hq[:, 1::2] = q, tau
+    if d == 2:
+        cols = [t, pos, ori[:, None], vel[:, 1:], vel[:, :1], com, hq]
+    else:
+        cols = [t, pos, ori, vel[:, 3:], vel[:, :3], com, hq]
+    names = timeseries_columns(d, [model.names[j] for j in hinges])
+    return names, np.concatenate(cols, axis=1)
+
+
+def run_model(model: Model, state: State, out_dir: Path, dt: float, n_steps: int,
+              output_every: int, progress: bool = True, label: str = "") -> tuple[Record, float]:
+    """Integrate in chunks (one compiled chunk shape), printing progress between chunks."""
+    n_out = max(1, n_steps // output_every)
+    outs_per_chunk = max(1, min(n_out, 50))
+    chunks = []
+    done = 0
+    t_end = float(state.t) + n_out * output_every * dt
+    wall0 = time.perf_counter()
+    first = None
+    while done < n_out:
+        k = min(outs_per_chunk, n_out - done)
+        state, recs = simulate(model, state, dt, n_outputs=k, steps_per_output=output_every)
+        recs = jax.device_get(recs)
+        if first is None:
+            first = jax.tree_util.tree_map(lambda x: x[:1], recs)
+        chunks.append(jax.tree_util.tree_map(lambda x: x[1:], recs))
+        done += k
+        if not np.all(np.isfinite(np.asarray(state.velocity))):
+            raise CaseError(f"{label}: the state became non-finite at t = {float(state.t):g}")
+        if progress:
+            el = time.perf_counter() - wall0
+            frac = done / n_out
+            eta = el / frac * (1 - frac)
+            rate = done * output_every / el
+            sys.stderr.write(f"\r  {label} t = {float(state.t):8.3f} / {t_end:.3f}  {100 * frac:5.1f}%  "
+                             f"{rate:9.0f} steps/s  ETA {eta:5.1f} s ")
+            sys.stderr.flush()
+    if progress:
+        sys.stderr.write("\n")
+    wall = time.perf_counter() - wall0
+    recs = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), first, *chunks)
+    names, rows = records_table(model, recs)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_csv(out_dir / "timeseries.csv", names, rows)
+    return recs, wall
+
+
+def summary(case: str, params: dict, headline: dict, wall: float) -> dict:
+    return {
+        "case": case,
+        "finray_version": finray.__version__,
+        "headline": headline,
+        "wall_time_s": wall,
+        "device": str(jax.devices()[0]),
+        "parameters": params,
+    }
+
+
+def write_summary(out_dir: Path, data: dict):
+    write_json(Path(out_dir) / "summary.json", data)

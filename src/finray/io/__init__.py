@@ -1,0 +1,1 @@
+"""Run outputs: atomic files, time series, summaries, plots."""

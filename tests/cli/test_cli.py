@@ -1,0 +1,70 @@
+"""The command line: a quick run writes its outputs; bad input gives one clear line."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from finray.cli import main
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, "-m", "finray.cli", *args], capture_output=True, text=True)
+
+
+def test_cases_lists_three_link_vacuum(capsys):
+    assert main(["cases"]) == 0
+    out = capsys.readouterr().out
+    assert "three-link-vacuum" in out
+
+
+def test_quick_run_writes_summary_timeseries_and_plots(tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", "three-link-vacuum", "--quick", "--quiet", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["finray_version"]
+    assert summary["parameters"]["periods"] == 2.0
+    head = summary["headline"]
+    # the vacuum swimmer keeps its centre of mass: drift at RK4 round-off
+    assert head["com_drift"] < 1e-7
+    # the middle body oscillates in a range set by the gait (the paper reports -0.8..0.2 in fluid)
+    assert -1.0 < head["alpha_min"] < -0.3 and 0.0 < head["alpha_max"] < 0.4
+    with open(out / "timeseries.csv") as f:
+        rows = list(csv.reader(f))
+    cols = rows[0]
+    for c in ["t", "x", "y", "angle", "u", "v", "omega", "com_x", "com_y"]:
+        assert c in cols
+    data = np.array(rows[1:], dtype=float)
+    assert data.shape[0] == 201 and np.all(np.isfinite(data))
+    assert (out / "angle.png").stat().st_size > 1000
+    assert (out / "trajectory.png").stat().st_size > 1000
+
+
+def test_unknown_case_lists_known_ones():
+    r = _run("run", "three-lnk-vacuum")
+    assert r.returncode == 2
+    assert "unknown case 'three-lnk-vacuum'" in r.stderr and "three-link-vacuum" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("setting,message", [
+    ("periods=-1", "'periods' must be positive"),
+    ("peroids=3", "has no parameter 'peroids'"),
+    ("omega=fast", "'omega' = 'fast' should be float"),
+    ("aspect", "--set expects key=value"),
+])
+def test_bad_parameters_give_one_line_errors(setting, message, tmp_path):
+    r = _run("run", "three-link-vacuum", "--quiet", "--out", str(tmp_path), "--set", setting)
+    assert r.returncode == 2, r.stderr
+    assert message in r.stderr and "Traceback" not in r.stderr
+
+
+def test_model_errors_reach_the_cli_without_traceback(tmp_path):
+    # a zero link length makes the ellipse invalid inside the model builder
+    r = _run("run", "three-link-vacuum", "--quiet", "--out", str(tmp_path), "--set", "a=0")
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "'a' must be positive" in r.stderr
