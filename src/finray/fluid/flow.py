@@ -333,16 +333,31 @@ def _check_cfl(cfl):
                          f"(0, {CFL_MAX}] for the {'/'.join(SCHEMES)} schemes with RK2/RK3")
 
 
-def _nonfinite_report(state: FlowState, grid: Grid, step_index: int, t, finite: bool = False) -> str:
-    u = [np.asarray(c) for c in state.u]
-    what = "became non-finite" if not finite else "blew up (|u| dt / h > 2: numerically unstable)"
-    score = [np.where(np.isfinite(c), np.abs(c), np.inf) for c in u]
+def _locate(u, grid: Grid, score=None):
+    """(component, face index, position) of the largest entry of ``score`` (default: non-finite/|u|)."""
+    u = [np.asarray(c) for c in u]
+    score = score if score is not None else [np.where(np.isfinite(c), np.abs(c), np.inf) for c in u]
     a = int(np.argmax([s.max() for s in score]))
     idx = np.unravel_index(np.argmax(score[a]), u[a].shape)
     x = [grid.coords(b, staggered=(b == a))[idx[b]] for b in range(grid.ndim)]
-    return (f"velocity {what} at step {step_index} (t = {float(t):.6g}): u_{'xyz'[a]} = "
-            f"{u[a][idx]:.3g} at face index {tuple(int(i) for i in idx)}, position "
+    return (f"u_{'xyz'[a]} = {u[a][idx]:.3g} at face index {tuple(int(i) for i in idx)}, position "
             f"({', '.join(f'{v:.4g}' for v in x)})")
+
+
+def _failure_report(good: FlowState, dt, grid: Grid, prm: FlowParams, config: StepConfig,
+                    step_index: int, t, finite: bool) -> str:
+    """Describe where step ``step_index`` (starting from the last good state ``good``) fails.
+
+    The projection spreads a local blow-up over the whole box within one step, so the place is
+    taken from the *predictor* of that step (before projection): the face whose velocity changes
+    most, or is first non-finite.
+    """
+    R = momentum_rhs(good.u, grid, good.t, prm.nu, prm.frame_velocity, config.advection)
+    change = [np.asarray(r) * float(dt) for r in R]
+    score = [np.where(np.isfinite(c), np.abs(c), np.inf) for c in change]
+    v = [np.asarray(c) + d for c, d in zip(good.u, change)]
+    what = "became non-finite" if not finite else "blew up (|u| dt / h > 2: numerically unstable)"
+    return f"velocity {what} at step {step_index} (t = {float(t):.6g}): predictor {_locate(v, grid, score)}"
 
 
 def simulate(state: FlowState, grid: Grid, prm: FlowParams, t_end: float | None = None,
@@ -362,6 +377,8 @@ def simulate(state: FlowState, grid: Grid, prm: FlowParams, t_end: float | None 
         raise FluidError(f"kinematic viscosity must be positive and finite, got {nu}")
     if (t_end is None) == (n_steps is None):
         raise FluidError("give exactly one of t_end and n_steps")
+    if not all(bool(jnp.all(jnp.isfinite(c))) for c in state.u):
+        raise FluidError(f"initial velocity is non-finite: {_locate(state.u, grid)}")
     if bodies is not None:
         immersed.validate_bodies(grid, bodies)
     if bodies_fn is not None:
@@ -403,10 +420,10 @@ def simulate(state: FlowState, grid: Grid, prm: FlowParams, t_end: float | None 
         broken = ~np.isfinite(umax) | (courant > 2.0 * CFL_MAX)
         if broken.any():
             k = int(np.argmax(broken))
-            # rerun up to the first bad step to locate where it happened
-            bad, _ = run_chunk(state, h_dt, grid, prm, k + 1, bodies, config, bodies_fn)
-            raise FluidError(_nonfinite_report(bad, grid, done + k + 1, t + (k + 1) * h_dt,
-                                               finite=bool(np.isfinite(umax[k]))))
+            # rerun up to the last good step, then locate the failure in the next predictor
+            good = run_chunk(state, h_dt, grid, prm, k, bodies, config, bodies_fn)[0] if k else state
+            raise FluidError(_failure_report(good, h_dt, grid, prm, config, done + k + 1,
+                                             t + (k + 1) * h_dt, bool(np.isfinite(umax[k]))))
         state = new
         history.append(info)
         done += n

@@ -1,0 +1,170 @@
+"""Immersed bodies: masks, penalisation, divergence source, forces and their momentum balance."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from finray.fluid import FluidError, Grid, divergence, inflow
+from finray.fluid import flow, immersed
+
+
+def disk_bodies(g, centers, radius, velocities=None):
+    X, Y = g.cell_centers()
+    chis, vels = [], []
+    for k, c in enumerate(centers):
+        sdf = jnp.sqrt((X - c[0]) ** 2 + (Y - c[1]) ** 2) - radius
+        chis.append(immersed.mask_from_sdf(sdf, g.h))
+        vels.append(velocities[k] if velocities is not None else g.zeros_velocity())
+    return immersed.make_bodies(g, chis, vels, centers)
+
+
+def test_mask_from_sdf_values_and_area():
+    g = Grid((64, 64), 1.0 / 16, [("periodic",) * 2] * 2, dtype=jnp.float64)
+    b = disk_bodies(g, [(2.0, 2.0)], 1.0)
+    chi = np.asarray(b.chi[0])
+    assert chi.max() == 1.0 and chi.min() == 0.0
+    np.testing.assert_allclose(float(immersed.mask_from_sdf(jnp.asarray(0.0), 0.1)), 0.5)
+    # the symmetric mollifier conserves area to second order: pi R^2
+    np.testing.assert_allclose(chi.sum() * g.h ** 2, np.pi, rtol=2e-3)
+
+
+def test_rigid_velocity_is_discretely_solenoidal():
+    g = Grid((16, 12, 10), 0.1, [("periodic",) * 2, ("noslip",) * 2, ("outflow",) * 2], dtype=jnp.float64)
+    u = immersed.rigid_velocity(g, (0.8, 0.6, 0.5), (1.0, -2.0, 0.5), omega=(0.3, -1.1, 2.0))
+    assert float(jnp.max(jnp.abs(divergence(u, g)))) < 1e-12
+    x = g.face_centers(1)
+    # v = V + (omega x r)_y = -2 + omega_z r_x - omega_x r_z
+    np.testing.assert_allclose(np.asarray(u[1]), -2.0 + 2.0 * (np.asarray(x[0]) - 0.8)
+                               - 0.3 * (np.asarray(x[2]) - 0.5), atol=1e-12)
+
+
+def test_penalty_force_is_the_control_volume_momentum_balance():
+    """Periodic box, fixed disk, fluid started at U = 1: the momentum-exchange force equals
+    -rho dM/dt of the whole box *exactly* (no boundary fluxes; conservative fluxes and projection
+    add no net momentum), and the surface-stress force agrees with it to within the coarse-grid
+    penalisation error (methods.md 3.1 vs 3.2)."""
+    g = Grid((96, 64), 0.1, [("periodic",) * 2] * 2, dtype=jnp.float64)
+    b = disk_bodies(g, [(3.0, 3.2)], 0.5)
+    prm = flow.params(g, 0.05, rho=2.0)
+    st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1))))
+    dt, n = 0.02, 200
+    st, _ = flow.run_chunk(st, dt, g, prm, n, b)        # let the impulsive start pass
+    M0 = float(jnp.sum(st.u[0])) * g.h ** 2
+    st2, info = flow.run_chunk(st, dt, g, prm, 50, b)
+    M1 = float(jnp.sum(st2.u[0])) * g.h ** 2
+    F = info.forces
+    dMdt = 2.0 * (M1 - M0) / (50 * dt)
+    assert np.isfinite(dMdt) and dMdt < 0
+    np.testing.assert_allclose(float(jnp.mean(F.penalty[:, 0, 0])), -dMdt, rtol=1e-9)
+    surf = float(jnp.mean(F.pressure[:, 0, 0] + F.viscous[:, 0, 0]))
+    pen = float(jnp.mean(F.penalty[:, 0, 0]))
+    # measured gap at D = 10 cells: 21 % (surface below, exchange above); it closes at first order
+    # in h (cylinder in a channel: 0.50 at D/h = 10, 0.22 at D/h = 20, see benchmarks/fluid_step.py)
+    assert pen > 0 and abs(surf - pen) < 0.25 * pen, (surf, pen)
+    # both parts push downstream; lift ~ 0 by symmetry about y = 3.2 (domain is periodic)
+    assert float(jnp.mean(F.pressure[:, 0, 0])) > 0 and float(jnp.mean(F.viscous[:, 0, 0])) > 0
+
+
+def test_deforming_body_divergence_source_with_compatibility():
+    """A deforming disk, u_s,x = 0.3 (x - c)^2 + 0.2 (x - c) (div u_s = 0.6 (x - c) + 0.2 != 0):
+    after a step div u equals the corrected source chi (div u_s - c_k), which integrates to zero
+    (the constant part of the dilatation is removed) so the body keeps its volume."""
+    g = Grid((48, 48), 0.1, [("noslip",) * 2, ("slip", "noslip")], dtype=jnp.float64)
+    c = (2.4, 2.4)
+    us = immersed.rigid_velocity(g, c, (0.0, 0.0))
+    r = g.face_centers(0)[0] - c[0]
+    us = (us[0] + 0.3 * r ** 2 + 0.2 * r, us[1])
+    b = disk_bodies(g, [c], 0.8, velocities=[us])
+    un = immersed.union(b, g)
+    src = immersed.divergence_source(b, un, g)
+    assert abs(float(jnp.sum(src))) < 1e-12
+    assert float(jnp.max(src)) > 0.1  # a real source inside the band
+    st, info = flow.run_chunk(flow.initial_state(g), 0.02, g, flow.params(g, 0.01), 1, b)
+    np.testing.assert_allclose(np.asarray(divergence(st.u, g)), np.asarray(src), atol=1e-11)
+    assert float(info.max_div[0]) < 1e-11
+
+
+def test_two_bodies_forces_are_separate_and_symmetric():
+    """Two equal disks placed symmetrically about the channel axis: equal drag, opposite lift."""
+    g = Grid((80, 64), 0.1, [(inflow((1.0, 0.0)), "outflow"), ("slip", "slip")], dtype=jnp.float64)
+    b = disk_bodies(g, [(2.5, 2.0), (2.5, 4.4)], 0.4)
+    st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1))))
+    st, info = flow.run_chunk(st, 0.03, g, flow.params(g, 0.04), 60, b)
+    F = info.forces.pressure[-1] + info.forces.viscous[-1]
+    assert F[0, 0] > 0.1
+    np.testing.assert_allclose(float(F[0, 0]), float(F[1, 0]), rtol=1e-6)
+    np.testing.assert_allclose(float(F[0, 1]), -float(F[1, 1]), atol=1e-6 * float(F[0, 0]))
+    P = info.forces.penalty[-1]
+    np.testing.assert_allclose(float(P[0, 0]), float(P[1, 0]), rtol=1e-6)
+    # moments about each centre are equal and opposite too
+    M = info.forces.moment_pressure[-1] + info.forces.moment_viscous[-1]
+    np.testing.assert_allclose(float(M[0]), -float(M[1]), atol=1e-6 * float(F[0, 0]))
+
+
+def test_gradient_of_drag_wrt_inflow_speed_matches_finite_difference():
+    def drag(U):
+        g = Grid((40, 24), 0.1, [(inflow(jnp.stack([U, 0.0 * U])), "outflow"), ("slip", "slip")],
+                 dtype=jnp.float64)
+        b = disk_bodies(g, [(1.2, 1.2)], 0.35)
+        u0 = (U * jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1)))
+        st = flow.FlowState(u0, jnp.zeros(g.shape), jnp.asarray(0.0))
+        prm = flow.FlowParams(jnp.asarray(0.05), jnp.zeros(2), jnp.asarray(1.0))
+        st, info = flow.run_chunk(st, 0.02, g, prm, 8, b)
+        return info.forces.pressure[-1, 0, 0] + info.forces.viscous[-1, 0, 0]
+
+    U = 1.0
+    grad = float(jax.grad(drag)(jnp.asarray(U)))
+    eps = 1e-5
+    fd = (float(drag(jnp.asarray(U + eps))) - float(drag(jnp.asarray(U - eps)))) / (2 * eps)
+    assert grad > 0
+    np.testing.assert_allclose(grad, fd, rtol=1e-5)
+
+
+def test_moving_body_in_fluid_at_rest_has_internal_momentum_term():
+    """A disk impulsively moved at U in a periodic box of still fluid: the momentum-exchange force
+    on the body (fluid -> body) opposes the motion once the start-up transient has passed."""
+    g = Grid((64, 48), 0.1, [("periodic",) * 2] * 2, dtype=jnp.float64)
+    U = 0.5
+
+    def bodies_fn(t):
+        c = jnp.stack([2.0 + U * t, 2.4 + 0.0 * t])
+        X, Y = g.cell_centers()
+        chi = immersed.mask_from_sdf(jnp.sqrt((X - c[0]) ** 2 + (Y - c[1]) ** 2) - 0.5, g.h)
+        us = immersed.rigid_velocity(g, (0.0, 0.0), (U, 0.0))
+        return immersed.Bodies(chi[None], tuple(v[None] for v in us), c[None])
+
+    st, info = flow.simulate(flow.initial_state(g), g, flow.params(g, 0.05), n_steps=60, dt=0.02,
+                             bodies_fn=bodies_fn, chunk=60)
+    F = info[0].forces
+    drag_pen = float(jnp.mean(F.penalty[-20:, 0, 0]))
+    drag_surf = float(jnp.mean(F.pressure[-20:, 0, 0] + F.viscous[-20:, 0, 0]))
+    assert drag_pen < 0 and drag_surf < 0
+    assert abs(drag_pen - drag_surf) < 0.35 * abs(drag_surf), (drag_pen, drag_surf)
+
+
+# ---- bad input -----------------------------------------------------------------------------
+
+def _channel():
+    return Grid((40, 20), 0.1, [(inflow((1.0, 0.0)), "outflow"), ("slip", "slip")])
+
+
+def test_body_outside_or_touching_the_domain():
+    g = _channel()
+    with pytest.raises(FluidError, match="outside the domain"):
+        immersed.validate_bodies(g, disk_bodies(g, [(10.0, 1.0)], 0.5))
+    with pytest.raises(FluidError, match="y-"):
+        immersed.validate_bodies(g, disk_bodies(g, [(2.0, 0.2)], 0.5))
+
+
+def test_body_too_small_for_the_grid():
+    g = _channel()
+    with pytest.raises(FluidError, match="too coarse|thinner"):
+        immersed.validate_bodies(g, disk_bodies(g, [(2.0, 1.0)], 0.07))
+
+
+def test_simulate_checks_bodies():
+    g = _channel()
+    with pytest.raises(FluidError, match="outside the domain"):
+        flow.simulate(flow.initial_state(g), g, flow.params(g, 0.01), n_steps=1,
+                      bodies=disk_bodies(g, [(-3.0, 1.0)], 0.5))
