@@ -25,13 +25,16 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
+import jax
 import jax.numpy as jnp
 
 from finray.mbd import spatial
+from finray.mbd.spatial import congruence, mtv, mv
+
 from finray.mbd.kinematics import (
     base_velocity_map,
     forward_kinematics,
-    hinge_subspace,
+    hinge_subspaces,
 )
 from finray.mbd.model import Model
 from finray.mbd.state import State, impose_prescribed
@@ -62,19 +65,18 @@ def gravity_wrenches(model: Model, poses):
     """
     d = model.dim
     g = model.gravity
-    out = []
-    for j in range(model.n_bodies):
-        R = poses[j, :d, :d]
-        w = model.mass[j] * g
-        b = -model.fluid_density * model.volume[j] * g
-        rc, rb = R @ model.com[j], R @ model.cob[j]
+
+    def one(T, m, vol, com, cob):
+        R = T[:d, :d]
+        w = m * g
+        b = -model.fluid_density * vol * g
+        rc, rb = R @ com, R @ cob
         if d == 2:
-            m = spatial.cross2(rc, w) + spatial.cross2(rb, b)
-            out.append(jnp.concatenate([jnp.array([m]), w + b]))
-        else:
-            m = jnp.cross(rc, w) + jnp.cross(rb, b)
-            out.append(jnp.concatenate([m, w + b]))
-    return jnp.stack(out)
+            mom = spatial.cross2(rc, w) + spatial.cross2(rb, b)
+            return jnp.concatenate([jnp.array([mom]), w + b])
+        return jnp.concatenate([jnp.cross(rc, w) + jnp.cross(rb, b), w + b])
+
+    return jax.vmap(one)(poses, model.mass, model.volume, model.com, model.cob)
 
 
 def hinge_torques_applied(model: Model, state: State):
@@ -104,9 +106,7 @@ def _body_wrenches(model: Model, kin, f_ext):
     if f_ext is not None:
         fw = fw + jnp.asarray(f_ext, dtype=float)
     Rs = kin.poses[:, :d, :d]
-    return jnp.stack(
-        [spatial.world_axes_transform(Rs[j]).T @ fw[j] for j in range(model.n_bodies)]
-    )
+    return jax.vmap(lambda R, f: mtv(spatial.world_axes_transform(R), f))(Rs, fw)
 
 
 def hybrid_dynamics(model: Model, state: State, f_ext=None) -> Dynamics:
@@ -116,38 +116,41 @@ def hybrid_dynamics(model: Model, state: State, f_ext=None) -> Dynamics:
     Prescribed entries of ``state`` are imposed from their laws first.
     """
     state, qdd_presc, base_acc_presc = impose_prescribed(model, state)
+    return hybrid_dynamics_imposed(model, state, qdd_presc, base_acc_presc, f_ext)
+
+
+def hybrid_dynamics_imposed(model: Model, state: State, qdd_presc, base_acc_presc, f_ext=None) -> Dynamics:
+    """:func:`hybrid_dynamics` for a state whose prescribed entries are already imposed."""
     kin = forward_kinematics(model, state)
     n, nv, r = model.n_bodies, model.nv, model.root
     fb = _body_wrenches(model, kin, f_ext)
     tau_free = hinge_torques_applied(model, state)
 
-    S = [None] * n
-    c = [jnp.zeros(nv)] * n
-    IA = [None] * n
-    pA = [None] * n
-    for j in model.order:
-        vj = kin.v[j]
-        IA[j] = model.inertia[j]
-        pA[j] = spatial.crf(vj) @ (model.inertia[j] @ vj) - fb[j]  # beta_j - F_ext (eq. 4)
-        if j != r:
-            S[j] = hinge_subspace(model, j)
-            c[j] = spatial.crm(vj) @ (S[j] * state.qd[j])
+    S = hinge_subspaces(model)
+
+    def local(I, v, Sj, qdj, f):  # per-body terms, all bodies at once
+        return mv(spatial.crm(v), Sj * qdj), mv(spatial.crf(v), mv(I, v)) - f  # beta_j - F_ext (eq. 4)
+
+    c_all, p_all = jax.vmap(local)(model.inertia, kin.v, S, state.qd, fb)
+    c = [c_all[j] for j in range(n)]
+    IA = [model.inertia[j] for j in range(n)]
+    pA = [p_all[j] for j in range(n)]
 
     U, D, u = {}, {}, {}
     for j in reversed(model.order[1:]):  # backward recursion (eq. 6)
         a = model.parent[j]
         if model.is_free_hinge(j):
-            U[j] = IA[j] @ S[j]
-            D[j] = S[j] @ U[j]
-            u[j] = tau_free[j] - S[j] @ pA[j]
-            Ia = IA[j] - jnp.outer(U[j], U[j]) / D[j]
-            pa = pA[j] + Ia @ c[j] + U[j] * (u[j] / D[j])
+            U[j] = mv(IA[j], S[j])
+            D[j] = jnp.sum(S[j] * U[j])
+            u[j] = tau_free[j] - jnp.sum(S[j] * pA[j])
+            Ia = IA[j] - U[j][:, None] * U[j][None, :] / D[j]
+            pa = pA[j] + mv(Ia, c[j]) + U[j] * (u[j] / D[j])
         else:
             Ia = IA[j]
-            pa = pA[j] + IA[j] @ (c[j] + S[j] * qdd_presc[j])
+            pa = pA[j] + mv(IA[j], c[j] + S[j] * qdd_presc[j])
         Xj = kin.X[j]
-        IA[a] = IA[a] + Xj.T @ Ia @ Xj
-        pA[a] = pA[a] + Xj.T @ pa
+        IA[a] = IA[a] + congruence(Xj, Ia)
+        pA[a] = pA[a] + mtv(Xj, pa)
 
     # base (eq. 7), in world-axes generalised coordinates nu with v_0 = B nu
     R0 = kin.poses[r, : model.dim, : model.dim]
@@ -169,19 +172,20 @@ def hybrid_dynamics(model: Model, state: State, f_ext=None) -> Dynamics:
 
     acc = [None] * n
     acc[r] = B @ nu_dot + c0
-    qdd = qdd_presc
-    tau = tau_free
+    qdd = [qdd_presc[j] for j in range(n)]
+    tau = [tau_free[j] for j in range(n)]
     wrench = [None] * n
     wrench[r] = IA[r] @ acc[r] + pA[r]
     for j in model.order[1:]:  # forward recursion of accelerations
-        ap = kin.X[j] @ acc[model.parent[j]] + c[j]
+        ap = mv(kin.X[j], acc[model.parent[j]]) + c[j]
         if model.is_free_hinge(j):
-            qdd = qdd.at[j].set((u[j] - U[j] @ ap) / D[j])
+            qdd[j] = (u[j] - jnp.sum(U[j] * ap)) / D[j]
         acc[j] = ap + S[j] * qdd[j]
-        wrench[j] = IA[j] @ acc[j] + pA[j]
+        wrench[j] = mv(IA[j], acc[j]) + pA[j]
         if not model.is_free_hinge(j):
-            tau = tau.at[j].set(S[j] @ wrench[j])
-    return Dynamics(nu_dot, qdd, tau, reaction, jnp.stack(acc), jnp.stack(wrench))
+            tau[j] = jnp.sum(S[j] * wrench[j])
+    return Dynamics(nu_dot, jnp.stack(qdd), jnp.stack(tau), reaction, jnp.stack(acc),
+                    jnp.stack(wrench))
 
 
 def inverse_dynamics(model: Model, state: State, base_acceleration, qdd, f_ext=None):
@@ -198,11 +202,10 @@ def inverse_dynamics(model: Model, state: State, base_acceleration, qdd, f_ext=N
     B = base_velocity_map(model, R0)
     acc = [None] * n
     f = [None] * n
-    S = [None] * n
+    S = hinge_subspaces(model)
     acc[r] = B @ base_acceleration + base_bias_acceleration(model, R0, state.velocity)
     for j in model.order:
         if j != r:
-            S[j] = hinge_subspace(model, j)
             vj = kin.v[j]
             acc[j] = (
                 kin.X[j] @ acc[model.parent[j]]

@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 
 from finray.mbd import spatial
-from finray.mbd.dynamics import Dynamics, hybrid_dynamics
+from finray.mbd.dynamics import Dynamics, hybrid_dynamics, hybrid_dynamics_imposed
 from finray.mbd.kinematics import centre_of_mass, forward_kinematics, kinetic_energy, momentum
 from finray.mbd.model import Model
 from finray.mbd.state import State, impose_prescribed
@@ -36,8 +36,8 @@ def _wrench(f_ext, model, state):
 
 def state_derivative(model: Model, state: State, f_ext=None) -> tuple[State, Dynamics]:
     """Time derivative of the state, as a :class:`State` (with ``t`` rate 1)."""
-    state, _, _ = impose_prescribed(model, state)
-    dyn = hybrid_dynamics(model, state, _wrench(f_ext, model, state))
+    state, qdd, acc = impose_prescribed(model, state)
+    dyn = hybrid_dynamics_imposed(model, state, qdd, acc, _wrench(f_ext, model, state))
     nu = state.velocity
     if model.dim == 2:
         ori_dot = nu[0]

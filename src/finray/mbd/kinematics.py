@@ -22,6 +22,8 @@ __all__ = [
     "Kinematics",
     "hinge_transform",
     "hinge_subspace",
+    "hinge_subspaces",
+    "local_transforms",
     "forward_kinematics",
     "base_velocity_map",
     "world_twists",
@@ -41,9 +43,7 @@ class Kinematics(NamedTuple):
 
 def hinge_subspace(model: Model, j: int):
     """Hinge axis ``S_j`` in body-``j`` coordinates (the unit vector A of eq. 6)."""
-    Q = model.child_pose[j]
-    Xq = spatial.motion_transform(Q)
-    return Xq @ spatial.hinge_axis(model.dim)
+    return spatial.motion_transform(model.child_pose[j]) @ spatial.hinge_axis(model.dim)
 
 
 def hinge_transform(model: Model, j: int, theta):
@@ -57,31 +57,46 @@ def base_velocity_map(model: Model, R):
     return spatial.world_axes_transform(R).T
 
 
+def local_transforms(model: Model, q):
+    """All hinge poses ``^{a(j)}T_j`` and transforms ``^jX_{a(j)}`` at once (vmap over bodies)."""
+
+    def one(P, Q, th):
+        T = spatial.mm(spatial.mm(P, spatial.hinge_pose(th, model.dim)), Q)
+        return T, spatial.motion_transform(T)
+
+    return jax.vmap(one)(model.parent_pose, model.child_pose, q)
+
+
+def hinge_subspaces(model: Model):
+    """``S_j`` of every hinge, (N, n) (the root row is unused)."""
+    axis = spatial.hinge_axis(model.dim)
+    return jax.vmap(lambda Q: spatial.mv(spatial.motion_transform(Q), axis))(model.child_pose)
+
+
 def forward_kinematics(model: Model, state: State) -> Kinematics:
+    """Poses (eq. 12) and body twists (eq. 11) from the reference body outwards."""
     n, nv = model.n_bodies, model.nv
+    Tloc, Xloc = local_transforms(model, state.q)
+    S = hinge_subspaces(model)
+    Sqd = S * state.qd[:, None]
     poses = [None] * n
-    X = [None] * n
     v = [None] * n
     r = model.root
     R0 = base_rotation(model, state.orientation)
     poses[r] = base_pose(model, state)
-    X[r] = jnp.eye(nv)
     v[r] = base_velocity_map(model, R0) @ state.velocity
     for j in model.order[1:]:
         a = model.parent[j]
-        T, Xj = hinge_transform(model, j, state.q[j])
-        poses[j] = poses[a] @ T
-        X[j] = Xj
-        v[j] = Xj @ v[a] + hinge_subspace(model, j) * state.qd[j]
-    return Kinematics(jnp.stack(poses), jnp.stack(X), jnp.stack(v))
+        poses[j] = spatial.mm(poses[a], Tloc[j])
+        v[j] = spatial.mv(Xloc[j], v[a]) + Sqd[j]
+    X = Xloc.at[r].set(jnp.eye(nv))
+    return Kinematics(jnp.stack(poses), X, jnp.stack(v))
 
 
 def world_twists(model: Model, kin: Kinematics):
     """``[omega; v_O]`` of every body in world axes (velocity of each body origin)."""
     Rs = kin.poses[:, : model.dim, : model.dim]
-    return jnp.stack(
-        [spatial.world_axes_transform(Rs[j]) @ kin.v[j] for j in range(model.n_bodies)]
-    )
+    return jax.vmap(lambda R, v: spatial.world_axes_transform(R) @ v)(Rs, kin.v)
 
 
 def body_points_world(model: Model, kin: Kinematics, points):
@@ -98,19 +113,17 @@ def centre_of_mass(model: Model, kin: Kinematics):
 def momentum(model: Model, kin: Kinematics):
     """Total spatial momentum ``[angular about the world origin; linear]``, world axes."""
     d = model.dim
-    total = jnp.zeros(model.nv)
-    for j in range(model.n_bodies):
-        h = model.inertia[j] @ kin.v[j]  # [angular about body origin; linear], body axes
-        R, p = kin.poses[j, :d, :d], kin.poses[j, :d, d]
+
+    def one(I, v, T):
+        h = I @ v  # [angular about body origin; linear], body axes
+        R, p = T[:d, :d], T[:d, d]
         if d == 2:
             lin = R @ h[1:]
-            ang = h[0] + spatial.cross2(p, lin)
-            total = total + jnp.concatenate([jnp.array([ang]), lin])
-        else:
-            lin = R @ h[3:]
-            ang = R @ h[:3] + jnp.cross(p, lin)
-            total = total + jnp.concatenate([ang, lin])
-    return total
+            return jnp.concatenate([jnp.array([h[0] + spatial.cross2(p, lin)]), lin])
+        lin = R @ h[3:]
+        return jnp.concatenate([R @ h[:3] + jnp.cross(p, lin), lin])
+
+    return jnp.sum(jax.vmap(one)(model.inertia, kin.v, kin.poses), axis=0)
 
 
 def kinetic_energy(model: Model, kin: Kinematics):

@@ -93,12 +93,12 @@ def motion_transform(T):
     Rt = R.T
     if dim == 2:
         top = jnp.array([[1.0, 0.0, 0.0]])
-        col = Rt @ jnp.array([-p[1], p[0]])
+        col = mv(Rt, jnp.array([-p[1], p[0]]))
         bottom = jnp.concatenate([col[:, None], Rt], axis=1)
         return jnp.concatenate([top, bottom], axis=0)
     z = jnp.zeros((3, 3))
     top = jnp.concatenate([Rt, z], axis=1)
-    bottom = jnp.concatenate([-Rt @ skew(p), Rt], axis=1)
+    bottom = jnp.concatenate([-mm(Rt, skew(p)), Rt], axis=1)
     return jnp.concatenate([top, bottom], axis=0)
 
 
@@ -232,3 +232,28 @@ def mdh_pose(alpha=0.0, d=0.0, q=0.0, r=0.0):
     P = P @ pose(rot_z(q), jnp.zeros(3))
     Q = pose(jnp.eye(3), jnp.array([0.0, 0.0, r]))
     return P, Q
+
+
+# Small dense products written as broadcast-multiply-sum: XLA fuses them into one
+# loop instead of calling a matrix kernel per 6x6 product, which is what dominates the
+# cost of a tree recursion on the CPU.
+
+
+def mv(A, x):
+    """``A @ x`` for a small matrix (batched over leading axes)."""
+    return jnp.sum(A * x[..., None, :], axis=-1)
+
+
+def mtv(A, x):
+    """``A.T @ x``."""
+    return jnp.sum(A * x[..., :, None], axis=-2)
+
+
+def mm(A, B):
+    """``A @ B``."""
+    return jnp.sum(A[..., :, :, None] * B[..., None, :, :], axis=-2)
+
+
+def congruence(X, I):
+    """``X.T @ I @ X`` (an inertia carried across a joint)."""
+    return mm(jnp.swapaxes(X, -1, -2), mm(I, X))

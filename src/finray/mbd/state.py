@@ -80,9 +80,11 @@ def impose_prescribed(model: Model, state: State):
     n = model.n_bodies
     q, qd = state.q, state.qd
     qdd = jnp.zeros(n)
-    for j in model.prescribed_hinges:
-        x, xd, xdd = evaluate(model.laws[j], t)
-        q, qd, qdd = q.at[j].set(x), qd.at[j].set(xd), qdd.at[j].set(xdd)
+    presc = model.prescribed_hinges
+    if presc:
+        vals = jnp.stack([jnp.stack(evaluate(model.laws[j], t)) for j in presc])  # (P, 3)
+        idx = jnp.asarray(presc)
+        q, qd, qdd = q.at[idx].set(vals[:, 0]), qd.at[idx].set(vals[:, 1]), qdd.at[idx].set(vals[:, 2])
 
     pos, ori, vel = state.position, state.orientation, state.velocity
     acc = jnp.zeros(model.nv)
