@@ -74,12 +74,15 @@ class FlowParams(NamedTuple):
 
 @dataclasses.dataclass(frozen=True)
 class StepConfig:
-    """Static choices: advection scheme, time scheme, penalisation factor ``lam`` (inf allowed)."""
+    """Static choices: advection scheme, time scheme, penalisation factor ``lam`` (inf allowed),
+    fluid-side lift distances (cells) of the viscous stress, projection refinements (float32 on
+    big grids)."""
 
     advection: str = "quick"
     time_scheme: str = "rk2"
     lam: float = math.inf
     lift: tuple = (2.0, 3.0)
+    refine: int = 0
 
     def __post_init__(self):
         if self.advection not in SCHEMES:
@@ -245,7 +248,7 @@ def step(state: FlowState, dt, grid: Grid, prm: FlowParams, bodies: immersed.Bod
         if bodies is not None:
             v, inc = immersed.penalize(v, un, dt, config.lam)
             incs.append(inc)
-        v, phi = pressure_projection(v, grid, target)
+        v, phi = pressure_projection(v, grid, target, config.refine)
         dv = divergence(v, grid)
         divs.append(jnp.max(jnp.abs(dv if target is None else dv - target)))
         phis.append(phi)

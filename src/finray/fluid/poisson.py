@@ -15,7 +15,8 @@ Neumann, Dirichlet     DCT-IV                  ``-4 sin^2(pi (2k+1) / 4N)``
 Dirichlet, Neumann     DST-IV                  ``-4 sin^2(pi (2k+1) / 4N)``
 =====================  =====================  ==========================================
 
-``jax.scipy.fft`` offers only the DCT-II; the DST-II is built from it with
+``jax.scipy.fft`` offers only the DCT-II (through a complex FFT); here the DCT-II/III use a real FFT
+(Makhoul 1980), the DST-II is built from the DCT-II with
 ``DST-II(x)_k = DCT-II((-1)^n x_n)_{N-1-k}`` and DCT-IV/DST-IV from one complex FFT of length
 ``2N`` (``X_k = Re/-Im[exp(-i pi (2k+1)/4N) FFT_2N(x_n exp(-i pi n / 2N))_k]``).  All transforms are
 orthonormal, so each real transform's inverse is its transpose (DCT-IV/DST-IV are involutions).
@@ -40,14 +41,49 @@ def _move(x, axis):
     return jnp.moveaxis(x, axis, -1)
 
 
+def _ortho_factor(n, dtype):
+    f = np.full(n, np.sqrt(1.0 / (2 * n)))
+    f[0] = np.sqrt(1.0 / (4 * n))
+    return jnp.asarray(f, dtype)
+
+
+def _twiddle(n, dtype):
+    cdt = jnp.complex128 if dtype == jnp.float64 else jnp.complex64
+    k = np.arange(n // 2 + 1)
+    return jnp.asarray(np.exp(-1j * np.pi * k / (2 * n)), cdt)
+
+
 def dct2(x, axis=-1):
-    """Orthonormal DCT-II along ``axis`` (scipy ``dct(type=2, norm='ortho')``)."""
-    return jfft.dct(x, type=2, axis=axis, norm="ortho")
+    """Orthonormal DCT-II along ``axis`` (scipy ``dct(type=2, norm='ortho')``).
+
+    Makhoul (1980) with a *real* FFT of length N: ``v`` = even samples then odd samples reversed,
+    ``z_k = e^{-i pi k / 2N} rfft(v)_k`` and ``X_k = 2 Re z_k``, ``X_{N-k} = -2 Im z_k``.
+    """
+    y = _move(x, axis)
+    n = y.shape[-1]
+    v = jnp.concatenate([y[..., ::2], jnp.flip(y[..., 1::2], axis=-1)], axis=-1)
+    z = jnp.fft.rfft(v, axis=-1) * _twiddle(n, y.dtype)
+    lo = 2 * z.real
+    hi = jnp.flip(-2 * z.imag[..., 1:(n + 1) // 2], axis=-1)
+    X = jnp.concatenate([lo, hi], axis=-1).astype(y.dtype) * _ortho_factor(n, y.dtype)
+    return jnp.moveaxis(X, -1, axis)
 
 
 def idct2(x, axis=-1):
-    """Inverse of :func:`dct2` (orthonormal DCT-III)."""
-    return jfft.idct(x, type=2, axis=axis, norm="ortho")
+    """Inverse of :func:`dct2` (orthonormal DCT-III): ``z_k = (X_k - i X_{N-k}) / 2`` undone."""
+    y = _move(x, axis)
+    n = y.shape[-1]
+    X = y / _ortho_factor(n, y.dtype)
+    m = n // 2 + 1
+    Xr = jnp.concatenate([jnp.zeros_like(X[..., :1]), jnp.flip(X[..., 1:], axis=-1)], axis=-1)[..., :m]
+    z = jax.lax.complex(X[..., :m], -Xr) * 0.5
+    v = jnp.fft.irfft(z * jnp.conj(_twiddle(n, y.dtype)), n=n, axis=-1).astype(y.dtype)
+    half = (n + 1) // 2
+    even, odd = v[..., :half], jnp.flip(v[..., half:], axis=-1)
+    if n % 2:
+        odd = jnp.concatenate([odd, jnp.zeros_like(odd[..., :1])], axis=-1)
+    out = jnp.stack([even, odd], axis=-1).reshape(y.shape[:-1] + (2 * half,))[..., :n]
+    return jnp.moveaxis(out, -1, axis)
 
 
 def _alternating(n, dtype):
@@ -144,8 +180,10 @@ def solve_poisson(f: jax.Array, grid: Grid) -> jax.Array:
     per = tuple(a for a, kd in enumerate(kinds) if kd == "fft")
     inv = _symbol(grid, dtype)
     if per:
-        y = jnp.fft.fftn(y, axes=per)
-        y = jnp.fft.ifftn(y * inv, axes=per).real.astype(dtype)
+        shp = y.shape
+        y = jnp.fft.rfftn(y, axes=per)
+        inv = inv[tuple(slice(0, y.shape[a]) if a == per[-1] else slice(None) for a in range(y.ndim))]
+        y = jnp.fft.irfftn(y * inv, s=[shp[a] for a in per], axes=per).astype(dtype)
     else:
         y = y * inv
     for a, kd in enumerate(kinds):
@@ -154,17 +192,25 @@ def solve_poisson(f: jax.Array, grid: Grid) -> jax.Array:
     return y
 
 
-def pressure_projection(u, grid: Grid, div_target=None):
+def pressure_projection(u, grid: Grid, div_target=None, refine: int = 0):
     """Project face velocities ``u`` onto ``div u = div_target`` (0 by default).
 
     Solves ``laplacian(phi) = div(u) - div_target`` and returns ``(u - grad(phi), phi)``.  With the
     exact eigenvalues this leaves ``div(u_new) - div_target`` at round-off (Chorin 1968 projection on
     the MAC grid).  Boundary faces with a Neumann pressure condition keep their (prescribed) normal
     velocity; outflow faces (p = 0) are corrected.  Multiply ``phi`` by ``1/dt`` to get the pressure.
+
+    ``refine`` extra solves on the remaining divergence (iterative refinement) remove the part of
+    the round-off that grows with the condition number of the Laplacian (~ N^2); in float32 one
+    refinement brings ``|div u| h / |u|`` from ~1e-6 down to ~1e-7 on large grids.
     """
-    rhs = divergence(u, grid)
-    if div_target is not None:
-        rhs = rhs - div_target
-    phi = solve_poisson(rhs, grid)
-    g = gradient(phi, grid)
-    return tuple(ua - ga for ua, ga in zip(u, g)), phi
+    phi = 0.0
+    for _ in range(refine + 1):
+        rhs = divergence(u, grid)
+        if div_target is not None:
+            rhs = rhs - div_target
+        dphi = solve_poisson(rhs, grid)
+        g = gradient(dphi, grid)
+        u = tuple(ua - ga for ua, ga in zip(u, g))
+        phi = phi + dphi
+    return u, phi

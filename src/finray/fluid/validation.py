@@ -1,0 +1,184 @@
+"""Validation flows of the fluid solver, as functions returning the numbers they are judged by.
+
+Each function returns a dict with the ``summary.json`` keys of issue 3 where they apply
+(``order_space``, ``order_time``, ``max_divergence``, ``cd_mean``, ``recirculation_length``,
+``ns_per_cell_step``) plus the raw data, so a CLI case can wrap it in one line.  ``quick=True``
+gives the coarse CI resolution; the default is the resolution used in ``benchmarks/``.
+
+Reference data (sources):
+* Taylor & Green (1937): u = (sin x cos y, -cos x sin y) e^{-2 nu t} in a 2 pi periodic box.
+* Arnold-Beltrami-Childress flow, u = (sin z + cos y, sin x + cos z, sin y + cos x) e^{-nu t}.
+* Ghia, Ghia & Shin (1982), J. Comput. Phys. 48, 387, Tables I-II: cavity centreline velocities.
+* Cylinder at Re = 40: Cd 1.50-1.58, L_r 2.10-2.35 D (Dennis & Chang 1970; Fornberg 1980;
+  Wu & Shu 2009: 1.565, 2.31 D).
+"""
+
+from __future__ import annotations
+
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from finray.fluid import flow, immersed
+from finray.fluid.grid import Grid, inflow, noslip
+
+TWO_PI = 2 * np.pi
+
+GHIA = {
+    "y": [1.0, 0.9766, 0.9688, 0.9609, 0.9531, 0.8516, 0.7344, 0.6172, 0.5, 0.4531, 0.2813, 0.1719,
+          0.1016, 0.0703, 0.0625, 0.0547, 0.0],
+    "x": [1.0, 0.9688, 0.9609, 0.9531, 0.9453, 0.9063, 0.8594, 0.8047, 0.5, 0.2344, 0.2266, 0.1563,
+          0.0938, 0.0781, 0.0703, 0.0625, 0.0],
+    100: {"u": [1.0, 0.84123, 0.78871, 0.73722, 0.68717, 0.23151, 0.00332, -0.13641, -0.20581,
+                -0.2109, -0.15662, -0.1015, -0.06434, -0.04775, -0.04192, -0.03717, 0.0],
+          "v": [0.0, -0.05906, -0.07391, -0.08864, -0.10313, -0.16914, -0.22445, -0.24533, 0.05454,
+                0.17527, 0.17507, 0.16077, 0.12317, 0.1089, 0.10091, 0.09233, 0.0]},
+    1000: {"u": [1.0, 0.65928, 0.57492, 0.51117, 0.46604, 0.33304, 0.18719, 0.05702, -0.0608,
+                 -0.10648, -0.27805, -0.38289, -0.2973, -0.2222, -0.20196, -0.18109, 0.0],
+           "v": [0.0, -0.21388, -0.27669, -0.33714, -0.39188, -0.5155, -0.42665, -0.31966, 0.02526,
+                 0.32235, 0.33075, 0.37095, 0.32627, 0.30353, 0.29012, 0.27485, 0.0]},
+}
+
+
+def _orders(errs):
+    return [float(np.log2(errs[i] / errs[i + 1])) for i in range(len(errs) - 1)]
+
+
+def _max_err(u, v):
+    return max(float(jnp.max(jnp.abs(a - b))) for a, b in zip(u, v))
+
+
+def taylor_green_2d(quick: bool = False, nu: float = 0.05, dtype=jnp.float64):
+    """Space order (limited QUICK + RK2 vs the exact decay) and time order (vs the exact decay of
+    the discrete mode, central scheme, where the spatial error is zero; see tests/fluid)."""
+    ns = (16, 32, 64) if quick else (32, 64, 128, 256)
+    errs, divs = [], []
+    T = 1.0
+    for n in ns:
+        g = Grid((n, n), TWO_PI / n, [("periodic", "periodic")] * 2, dtype=dtype)
+        u0 = g.velocity_from_function(lambda x, y: (np.sin(x) * np.cos(y), -np.cos(x) * np.sin(y)))
+        st, info = flow.run_chunk(flow.initial_state(g, u0), 0.005, g, flow.params(g, nu), 200)
+        errs.append(_max_err(st.u, tuple(c * np.exp(-2 * nu * T) for c in u0)))
+        divs.append(float(jnp.max(info.max_div)))
+    n, nu_t, Tt = 16, 1.0, 0.32
+    h = TWO_PI / n
+    kh2 = (2 / h * np.sin(h / 2)) ** 2
+    g = Grid((n, n), h, [("periodic", "periodic")] * 2, dtype=dtype)
+    u0 = g.velocity_from_function(lambda x, y: (np.sin(x) * np.cos(y), -np.cos(x) * np.sin(y)))
+    terr = []
+    for dt in (0.04, 0.02, 0.01):
+        st, _ = flow.run_chunk(flow.initial_state(g, u0), dt, g, flow.params(g, nu_t), int(round(Tt / dt)),
+                               None, flow.StepConfig(advection="central"))
+        terr.append(_max_err(st.u, tuple(c * np.exp(-2 * nu_t * kh2 * Tt) for c in u0)))
+    return {"order_space": min(_orders(errs)), "order_time": min(_orders(terr)),
+            "max_divergence": max(divs), "grids": list(ns), "errors_space": errs, "errors_time": terr}
+
+
+def beltrami_3d(quick: bool = False, nu: float = 0.1, dtype=jnp.float64):
+    """3D space order on the ABC (Beltrami) flow, an exact decaying Navier-Stokes solution."""
+    ns = (12, 24) if quick else (16, 32, 64)
+    errs, divs = [], []
+    for n in ns:
+        g = Grid((n,) * 3, TWO_PI / n, [("periodic", "periodic")] * 3, dtype=dtype)
+        u0 = g.velocity_from_function(
+            lambda x, y, z: (np.sin(z) + np.cos(y), np.sin(x) + np.cos(z), np.sin(y) + np.cos(x)))
+        st, info = flow.run_chunk(flow.initial_state(g, u0), 0.01, g, flow.params(g, nu), 50)
+        errs.append(_max_err(st.u, tuple(c * np.exp(-nu * 0.5) for c in u0)))
+        divs.append(float(jnp.max(info.max_div)))
+    return {"order_space": min(_orders(errs)), "max_divergence": max(divs), "grids": list(ns),
+            "errors_space": errs}
+
+
+def cavity(re: float = 100.0, quick: bool = False, n: int | None = None, t_end: float | None = None,
+           dtype=jnp.float32):
+    """Lid-driven cavity; centreline profiles against Ghia et al. (1982) at Re = 100 or 1000."""
+    n = n or (32 if quick else 128)
+    t_end = t_end or (20.0 if re <= 100 else 60.0)
+    g = Grid((n, n), 1.0 / n, [("noslip", "noslip"), ("noslip", noslip((1.0, 0.0)))], dtype=dtype)
+    t0 = time.perf_counter()
+    st, hist = flow.simulate(flow.initial_state(g), g, flow.params(g, 1.0 / re), t_end=t_end,
+                             cfl=0.5, chunk=400)
+    wall = time.perf_counter() - t0
+    steps = sum(len(i.t) for i in hist)
+    u = np.asarray(st.u[0])[n // 2, :]
+    v = np.asarray(st.u[1])[:, n // 2]
+    y = np.concatenate([[0.0], g.coords(1), [1.0]])
+    x = np.concatenate([[0.0], g.coords(0), [1.0]])
+    du = np.interp(GHIA["y"], y, np.concatenate([[0.0], u, [1.0]])) - GHIA[int(re)]["u"]
+    dv = np.interp(GHIA["x"], x, np.concatenate([[0.0], v, [0.0]])) - GHIA[int(re)]["v"]
+    return {"max_dev_u": float(np.max(np.abs(du))), "max_dev_v": float(np.max(np.abs(dv))),
+            "max_divergence": max(float(np.max(i.max_div)) for i in hist), "n": n, "steps": steps,
+            "ns_per_cell_step": wall / steps / g.ncells * 1e9}
+
+
+def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0, ly: float = 12.0,
+                  t_end: float = 30.0, dtype=jnp.float32):
+    """Fixed cylinder D = 1, uniform inflow U = 1 at Re = 40; steady drag and recirculation length.
+
+    Inflow on x-, convective outflow on x+, slip walls on y+- (blockage D/ly); cylinder at
+    (0.3 lx, ly/2).  Returns the surface-stress drag split in pressure and viscous parts, the
+    momentum-exchange drag, lift and L_r / D.
+    """
+    res = res or (10 if quick else 20)
+    D, h = 1.0, 1.0 / res
+    g = Grid((int(lx * res), int(ly * res)), h, [(inflow((1.0, 0.0)), "outflow"), ("slip", "slip")],
+             dtype=dtype)
+    xc = (0.3 * lx, 0.5 * ly)
+    X, Y = g.cell_centers()
+    chi = immersed.mask_from_sdf(jnp.sqrt((X - xc[0]) ** 2 + (Y - xc[1]) ** 2) - D / 2, h)
+    b = immersed.make_bodies(g, [chi], [g.zeros_velocity()], [xc])
+    st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1))))
+    t0 = time.perf_counter()
+    st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 40.0), t_end=t_end, cfl=0.3, chunk=200,
+                             bodies=b)
+    wall = time.perf_counter() - t0
+    steps = sum(len(i.t) for i in hist)
+    F = hist[-1].forces
+    k = min(50, F.pressure.shape[0])
+    cd = {name: 2.0 * float(np.mean(np.asarray(getattr(F, name))[-k:, 0, 0]))
+          for name in ("pressure", "viscous", "penalty")}
+    cl = 2.0 * float(np.mean(np.asarray(F.pressure + F.viscous)[-k:, 0, 1]))
+    u = np.asarray(st.u[0])
+    j = int(round(xc[1] / h))
+    uc = 0.5 * (u[:, j - 1] + u[:, j])
+    xf = g.coords(0, staggered=True)
+    i0 = np.searchsorted(xf, xc[0] + D / 2)
+    i = i0 + int(np.argmax(uc[i0:] > 0))
+    xr = xf[i - 1] - uc[i - 1] * (xf[i] - xf[i - 1]) / (uc[i] - uc[i - 1])
+    return {"cd_mean": cd["pressure"] + cd["viscous"], "cd_pressure": cd["pressure"],
+            "cd_viscous": cd["viscous"], "cd_momentum_exchange": cd["penalty"], "cl_mean": cl,
+            "recirculation_length": float((xr - xc[0] - D / 2) / D), "res": res, "steps": steps,
+            "max_divergence": max(float(np.max(i.max_div)) for i in hist),
+            "ns_per_cell_step": wall / steps / g.ncells * 1e9}
+
+
+def step_cost(shape, bcs=None, dtype=jnp.float32, n_steps: int = 20, repeats: int = 3):
+    """Nanoseconds per cell per step (RK2, two exact projections) and compiled bytes per cell."""
+    d = len(shape)
+    if bcs is None:
+        bcs = [("noslip", "noslip")] * (d - 1) + [("noslip", noslip((1.0,) + (0.0,) * (d - 1)))]
+    g = Grid(shape, 1.0 / shape[0], bcs, dtype=dtype)
+    key = jax.random.PRNGKey(0)
+    u = tuple(0.1 * jax.random.normal(jax.random.fold_in(key, a), g.face_shape(a), dtype) for a in range(d))
+    st = flow.initial_state(g, u)
+    prm = flow.params(g, 1e-3)
+    dt = 0.2 * g.h
+    compiled = flow.run_chunk.lower(st, dt, g, prm, n_steps).compile()
+    mem = compiled.memory_analysis()
+    out = compiled(st, dt, g, prm)
+    jax.block_until_ready(out)
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = compiled(st, dt, g, prm)
+        jax.block_until_ready(out)
+        best = min(best, time.perf_counter() - t0)
+    nbytes = None
+    if mem is not None:
+        nbytes = (mem.temp_size_in_bytes + mem.argument_size_in_bytes + mem.output_size_in_bytes
+                  - getattr(mem, "alias_size_in_bytes", 0))
+    return {"shape": list(shape), "cells": g.ncells, "ns_per_cell_step": best / n_steps / g.ncells * 1e9,
+            "bytes_per_cell": None if nbytes is None else nbytes / g.ncells,
+            "device": str(jax.devices()[0])}
