@@ -168,3 +168,33 @@ def test_simulate_checks_bodies():
     with pytest.raises(FluidError, match="outside the domain"):
         flow.simulate(flow.initial_state(g), g, flow.params(g, 0.01), n_steps=1,
                       bodies=disk_bodies(g, [(-3.0, 1.0)], 0.5))
+
+
+def test_sphere_3d_forces_and_momentum_balance():
+    """3D path of the force routines: a sphere (D = 8 cells) in a periodic box with the fluid started
+    at U = 1 along x.  Momentum exchange = -dM/dt exactly; by the symmetry of the set-up the side
+    forces and all moments vanish.  The surface-stress drag is lower than the exchange drag at this
+    resolution (measured 0.45 vs 0.83: the penalised band thickens the body by up to a cell, which
+    counts twice in 3D; same 2D set-up: 0.65 vs 0.92 at D/h = 8, 0.73 vs 0.84 at D/h = 16)."""
+    g = Grid((32, 24, 24), 0.125, [("periodic",) * 2] * 3, dtype=jnp.float64)
+    X, Y, Z = g.cell_centers()
+    c = (1.5, 1.5, 1.5)
+    chi = immersed.mask_from_sdf(jnp.sqrt((X - c[0]) ** 2 + (Y - c[1]) ** 2 + (Z - c[2]) ** 2) - 0.5, g.h)
+    b = immersed.make_bodies(g, [chi], [g.zeros_velocity()], [c])
+    prm = flow.params(g, 0.02)
+    u0 = (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1)), jnp.zeros(g.face_shape(2)))
+    st, _ = flow.run_chunk(flow.initial_state(g, u0), 0.03, g, prm, 30, b)
+    M0 = float(jnp.sum(st.u[0])) * g.h ** 3
+    st2, info = flow.run_chunk(st, 0.03, g, prm, 10, b)
+    M1 = float(jnp.sum(st2.u[0])) * g.h ** 3
+    F = info.forces
+    dMdt = (M1 - M0) / (10 * 0.03)
+    assert np.isfinite(dMdt) and dMdt < 0
+    np.testing.assert_allclose(float(jnp.mean(F.penalty[:, 0, 0])), -dMdt, rtol=1e-9)
+    surf = np.asarray(jnp.mean(F.pressure + F.viscous, axis=0))[0]
+    pen = float(jnp.mean(F.penalty[:, 0, 0]))
+    assert 0.4 * pen < surf[0] < pen, (surf, pen)
+    assert np.all(np.abs(surf[1:]) < 1e-9 * pen)
+    for m in (F.moment_pressure, F.moment_viscous, F.moment_penalty):
+        assert m.shape == (10, 1, 3)
+        assert float(jnp.max(jnp.abs(m))) < 1e-9 * pen
