@@ -198,3 +198,31 @@ def test_sphere_3d_forces_and_momentum_balance():
     for m in (F.moment_pressure, F.moment_viscous, F.moment_penalty):
         assert m.shape == (10, 1, 3)
         assert float(jnp.max(jnp.abs(m))) < 1e-9 * pen
+
+
+def test_accelerating_cylinder_added_mass():
+    """A disk (R = 0.5, D = 16 cells) accelerating from rest at a = 1 in fluid at rest, in a square
+    box of side 8 D with slip walls.  At early times the force is the potential-flow added-mass force
+    F = -rho pi R^2 a k (added mass of a circle, e.g. Newman 1977, Marine Hydrodynamics, sec. 4.13;
+    k = (b^2 + R^2)/(b^2 - R^2) = 1.025 for a confining circle of equal area, b = 9 R; Brennen 1982).
+    Measured at t = 0.05: surface-stress force 1.028 pi R^2 a (1.028 also at D = 32 cells);
+    momentum exchange 1.39 (1.21 at D = 32 cells: first-order thickening of the penalised body)."""
+    L, R, a, res = 8.0, 0.5, 1.0, 16
+    g = Grid((int(L * res),) * 2, 1.0 / res, [("slip", "slip")] * 2, dtype=jnp.float64)
+    X, Y = g.cell_centers()
+
+    def bodies_fn(t):
+        xc = L / 2 - 0.1 + 0.5 * a * t ** 2
+        chi = immersed.mask_from_sdf(jnp.sqrt((X - xc) ** 2 + (Y - L / 2) ** 2) - R, g.h)
+        us = immersed.rigid_velocity(g, (0.0, 0.0), (a * t, 0.0))
+        return immersed.Bodies(chi[None], tuple(v[None] for v in us), jnp.stack([xc, L / 2 + 0 * t])[None])
+
+    st, info = flow.simulate(flow.initial_state(g), g, flow.params(g, 1e-3), n_steps=10, dt=0.005,
+                             bodies_fn=bodies_fn, chunk=10)
+    F = info[0].forces
+    ma = np.pi * R ** 2 * a
+    surf = -float(F.pressure[-1, 0, 0] + F.viscous[-1, 0, 0]) / ma
+    pen = -float(F.penalty[-1, 0, 0]) / ma
+    assert 1.0 < surf < 1.06, surf
+    assert surf < pen < 1.5 * surf, (surf, pen)
+    assert abs(float(F.pressure[-1, 0, 1])) < 1e-6 * ma  # symmetric about the axis of motion

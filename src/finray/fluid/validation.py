@@ -59,7 +59,8 @@ def taylor_green_2d(quick: bool = False, nu: float = 0.05, dtype=jnp.float64):
     for n in ns:
         g = Grid((n, n), TWO_PI / n, [("periodic", "periodic")] * 2, dtype=dtype)
         u0 = g.velocity_from_function(lambda x, y: (np.sin(x) * np.cos(y), -np.cos(x) * np.sin(y)))
-        st, info = flow.run_chunk(flow.initial_state(g, u0), 0.005, g, flow.params(g, nu), 200)
+        dt = T / max(200, int(np.ceil(T / (0.8 * flow.FOURIER * g.h ** 2 / (2 * nu)))))
+        st, info = flow.run_chunk(flow.initial_state(g, u0), dt, g, flow.params(g, nu), int(round(T / dt)))
         errs.append(_max_err(st.u, tuple(c * np.exp(-2 * nu * T) for c in u0)))
         divs.append(float(jnp.max(info.max_div)))
     n, nu_t, Tt = 16, 1.0, 0.32
