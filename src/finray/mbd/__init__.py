@@ -18,6 +18,7 @@ from finray.mbd.kinematics import (
     zero_momentum_velocity,
 )
 from finray.mbd.model import Base, Body, Hinge, Model, ModelBuilder, build_model
+from finray.mbd.projection import Projection, momentum_projection
 from finray.mbd.reroot import reroot, rerooted_state
 from finray.mbd.state import State, impose_prescribed, initial_state
 
@@ -30,4 +31,5 @@ __all__ = [
     "Dynamics", "hybrid_dynamics", "inverse_dynamics",
     "rk4_step", "simulate", "state_derivative", "Record", "record",
     "reroot", "rerooted_state",
+    "Projection", "momentum_projection",
 ]

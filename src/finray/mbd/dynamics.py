@@ -46,6 +46,7 @@ __all__ = [
     "gravity_wrenches",
     "hinge_torques_applied",
     "base_bias_acceleration",
+    "tree_solve",
 ]
 
 
@@ -132,60 +133,76 @@ def hybrid_dynamics_imposed(model: Model, state: State, qdd_presc, base_acc_pres
         return mv(spatial.crm(v), Sj * qdj), mv(spatial.crf(v), mv(I, v)) - f  # beta_j - F_ext (eq. 4)
 
     c_all, p_all = jax.vmap(local)(model.inertia, kin.v, S, state.qd, fb)
-    c = [c_all[j] for j in range(n)]
-    IA = [model.inertia[j] for j in range(n)]
-    pA = [p_all[j] for j in range(n)]
+    R0 = kin.poses[r, : model.dim, : model.dim]
+    B = base_velocity_map(model, R0)
+    c0 = base_bias_acceleration(model, R0, state.velocity)
+    return tree_solve(model, kin.X, S, model.inertia, p_all, c_all, tau_free, qdd_presc,
+                      B, c0, base_acc_presc)
+
+
+def tree_solve(model: Model, X, S, inertia, bias, c, tau_free, known, B, c0, base_known,
+               extra_D=None) -> Dynamics:
+    """The O(N) hybrid recursion shared by dynamics and momentum projection.
+
+    Solves ``f_j = I_j a_j + p_j`` on the tree with ``a_j = X_j a_a + c_j + S_j x_j``:
+    ``x_j`` known (``known``) on prescribed hinges, ``S_j^T f_j = tau_free_j`` on free
+    hinges, and the base ``a_0 = B xi + c0`` with ``xi`` known on its constrained
+    components and ``B^T f_0 = 0`` on its free ones. In acceleration form (eqs. 4-7)
+    ``I`` is the body inertia and ``p`` the bias wrench; in impulse form
+    (``methods.md`` 2.2) ``I`` is the grid-integrated inertia, ``p = -h`` the mask
+    momentum, ``c = 0`` and the unknowns are velocities. ``extra_D`` adds to the
+    articulated hinge inertia (implicit damper/spring terms).
+    """
+    n, r = model.n_bodies, model.root
+    IA = [inertia[j] for j in range(n)]
+    pA = [bias[j] for j in range(n)]
 
     U, D, u = {}, {}, {}
     for j in reversed(model.order[1:]):  # backward recursion (eq. 6)
         a = model.parent[j]
         if model.is_free_hinge(j):
             U[j] = mv(IA[j], S[j])
-            D[j] = jnp.sum(S[j] * U[j])
+            D[j] = jnp.sum(S[j] * U[j]) + (0.0 if extra_D is None else extra_D[j])
             u[j] = tau_free[j] - jnp.sum(S[j] * pA[j])
             Ia = IA[j] - U[j][:, None] * U[j][None, :] / D[j]
             pa = pA[j] + mv(Ia, c[j]) + U[j] * (u[j] / D[j])
         else:
             Ia = IA[j]
-            pa = pA[j] + mv(IA[j], c[j] + S[j] * qdd_presc[j])
-        Xj = kin.X[j]
+            pa = pA[j] + mv(IA[j], c[j] + S[j] * known[j])
+        Xj = X[j]
         IA[a] = IA[a] + congruence(Xj, Ia)
         pA[a] = pA[a] + mtv(Xj, pa)
 
-    # base (eq. 7), in world-axes generalised coordinates nu with v_0 = B nu
-    R0 = kin.poses[r, : model.dim, : model.dim]
-    B = base_velocity_map(model, R0)
-    c0 = base_bias_acceleration(model, R0, state.velocity)
+    # base (eq. 7), in world-axes generalised coordinates xi with a_0 = B xi + c0
     M = B.T @ IA[r] @ B
     b = B.T @ (IA[r] @ c0 + pA[r])
     free = jnp.asarray(model.free_base_dofs, dtype=int)
     cons = jnp.asarray(model.constrained_base_dofs, dtype=int)
-    nu_dot = base_acc_presc
+    xi = base_known
     if len(model.free_base_dofs):
         rhs = -b[free]
         if len(model.constrained_base_dofs):
-            rhs = rhs - M[jnp.ix_(free, cons)] @ base_acc_presc[cons]
-        nu_dot = nu_dot.at[free].set(jnp.linalg.solve(M[jnp.ix_(free, free)], rhs))
-    reaction = M @ nu_dot + b
+            rhs = rhs - M[jnp.ix_(free, cons)] @ base_known[cons]
+        xi = xi.at[free].set(jnp.linalg.solve(M[jnp.ix_(free, free)], rhs))
+    reaction = M @ xi + b
     if len(model.free_base_dofs):
         reaction = reaction.at[free].set(0.0)
 
     acc = [None] * n
-    acc[r] = B @ nu_dot + c0
-    qdd = [qdd_presc[j] for j in range(n)]
+    acc[r] = B @ xi + c0
+    x = [known[j] for j in range(n)]
     tau = [tau_free[j] for j in range(n)]
     wrench = [None] * n
     wrench[r] = IA[r] @ acc[r] + pA[r]
-    for j in model.order[1:]:  # forward recursion of accelerations
-        ap = mv(kin.X[j], acc[model.parent[j]]) + c[j]
+    for j in model.order[1:]:  # forward recursion
+        ap = mv(X[j], acc[model.parent[j]]) + c[j]
         if model.is_free_hinge(j):
-            qdd[j] = (u[j] - jnp.sum(U[j] * ap)) / D[j]
-        acc[j] = ap + S[j] * qdd[j]
+            x[j] = (u[j] - jnp.sum(U[j] * ap)) / D[j]
+        acc[j] = ap + S[j] * x[j]
         wrench[j] = mv(IA[j], acc[j]) + pA[j]
         if not model.is_free_hinge(j):
             tau[j] = jnp.sum(S[j] * wrench[j])
-    return Dynamics(nu_dot, jnp.stack(qdd), jnp.stack(tau), reaction, jnp.stack(acc),
-                    jnp.stack(wrench))
+    return Dynamics(xi, jnp.stack(x), jnp.stack(tau), reaction, jnp.stack(acc), jnp.stack(wrench))
 
 
 def inverse_dynamics(model: Model, state: State, base_acceleration, qdd, f_ext=None):
