@@ -1,0 +1,1 @@
+"""Bodies on the grid: shapes (signed distances), deformation maps, rasterisation."""
