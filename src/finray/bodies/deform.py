@@ -1,0 +1,169 @@
+"""Prescribed deformation maps: the fin-ray model of the reference paper (eqs. 24-29).
+
+A fin is a thin sheet of rays in its own x-z plane, fanning out from the origin at
+angles ``theta`` from the x axis and ``rho`` along each ray. Each ray turns about
+the fin's base axis ``k`` (its z axis for a caudal fin hinged on a vertical base
+line, its x axis for a dorsal or anal fin along the body) by
+
+    phi(theta, t) = A(theta) sin(omega t + psi(theta))        (eqs. 24, 27)
+
+so that rays of different amplitude and phase bend the sheet (cupping, travelling
+waves). A material point ``(rho, theta)`` at rest ``r0 = rho e(theta)`` moves to
+``Rot(k, phi) r0`` with velocity ``phi_dot (k x r)``.
+
+For the grid, :meth:`FinRays.sdf` gives an approximate signed distance to the
+deformed sheet of thickness ``thickness`` (exact for a flat, unbent sheet; accurate
+near the surface when ``phi`` varies slowly with ``theta``), and
+:meth:`FinRays.velocity` the deformation velocity field ``phi_dot(theta(x)) k x x``,
+exact on the sheet. Amplitude and phase laws of the paper's cases are
+:class:`RayPolynomial` (eqs. 25, 28) and :class:`RayCosine` (eq. 29).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from finray.errors import ModelError
+
+__all__ = ["RayPolynomial", "RayCosine", "FinRays"]
+
+
+def _pytree(cls=None, *, static=()):
+    def wrap(c):
+        c = dataclasses.dataclass(frozen=True)(c)
+        names = [f.name for f in dataclasses.fields(c)]
+        return jax.tree_util.register_dataclass(
+            c, data_fields=[n for n in names if n not in static], meta_fields=list(static))
+    return wrap if cls is None else wrap(cls)
+
+
+@_pytree(static=("degrees",))
+class RayPolynomial:
+    """``f(theta) = sum_i c_i theta^i`` (lowest power first).
+
+    ``degrees=True``: ``theta`` and ``f`` in degrees (case 3, Table 2:
+    ``A = 16 - 0.4677 theta + 0.0068 theta^2`` is ``RayPolynomial((16, -0.4677, 0.0068), True)``).
+    """
+
+    coeffs: Any
+    degrees: bool = False
+
+    def __call__(self, theta):
+        th = jnp.rad2deg(theta) if self.degrees else theta
+        c = jnp.asarray(self.coeffs, dtype=float)
+        val = jnp.polyval(c[::-1], th)
+        return jnp.deg2rad(val) if self.degrees else val
+
+
+@_pytree
+class RayCosine:
+    """``f(theta) = a1 + a2 cos(theta w)`` (case 4 caudal fin, eq. 29)."""
+
+    a1: Any
+    a2: Any
+    w: Any
+
+    def __call__(self, theta):
+        return self.a1 + self.a2 * jnp.cos(theta * self.w)
+
+
+@_pytree(static=("axis",))
+class FinRays:
+    """A deformable fin of rays (see module docstring).
+
+    ``theta_chord``: ray angles (rad, increasing) and ``chord``: ray lengths there
+    (piecewise-linear between them; the planform). ``axis``: ``"z"`` or ``"x"``,
+    the base axis the rays turn about.
+    """
+
+    theta_chord: Any
+    chord: Any
+    amplitude: Any
+    phase: Any
+    omega: Any
+    thickness: Any
+    axis: str = "z"
+
+    def __post_init__(self):
+        th = np.asarray(self.theta_chord, dtype=float)
+        ch = np.asarray(self.chord, dtype=float)
+        if th.ndim != 1 or th.shape != ch.shape or th.size < 2 or np.any(np.diff(th) <= 0):
+            raise ModelError("fin rays: 'theta_chord' must increase and match 'chord' in length (>= 2)")
+        if np.any(ch <= 0) or not np.all(np.isfinite(ch)):
+            raise ModelError(f"fin rays: chords must be positive, got {ch.tolist()}")
+        if not np.isfinite(self.thickness) or self.thickness <= 0:
+            raise ModelError(f"fin rays: thickness must be positive, got {self.thickness}")
+        if self.axis not in ("x", "z"):
+            raise ModelError(f"fin rays: axis must be 'x' or 'z', got {self.axis!r}")
+        lo, hi = (-np.pi / 2, np.pi / 2) if self.axis == "z" else (0.0, np.pi)
+        if th[0] <= lo or th[-1] >= hi:
+            raise ModelError(
+                f"fin rays: ray angles must lie in ({lo:.4g}, {hi:.4g}) rad for a fin turning about its "
+                f"{self.axis} axis (the fin on one side of its base line), got {th[0]:.4g}..{th[-1]:.4g}")
+
+    dim = 3
+
+    # --- frames: k the base axis, kp the other in-plane axis, n = k x kp out of plane
+    def _frame(self):
+        ex, ey, ez = jnp.eye(3)
+        if self.axis == "z":
+            return ez, ex, jnp.cross(ez, ex)  # n = +y
+        return ex, ez, jnp.cross(ex, ez)  # n = -y
+
+    def phi(self, theta, t):
+        return self.amplitude(theta) * jnp.sin(self.omega * t + self.phase(theta))
+
+    def phi_dot(self, theta, t):
+        return self.amplitude(theta) * self.omega * jnp.cos(self.omega * t + self.phase(theta))
+
+    def ray_angle(self, along, perp):
+        """``theta`` of the rest ray through axial coordinate ``along`` and radius ``perp``."""
+        return jnp.arctan2(along, perp) if self.axis == "z" else jnp.arctan2(perp, along)
+
+    def material_point(self, rho, theta, t):
+        """Deformed position of the material point ``(rho, theta)``."""
+        k, kp, n = self._frame()
+        e = jnp.array([1.0, 0.0, 0.0]) * jnp.cos(theta) + jnp.array([0.0, 0.0, 1.0]) * jnp.sin(theta)
+        r0 = rho * e
+        a, s = jnp.dot(r0, k), jnp.dot(r0, kp)
+        ph = self.phi(theta, t)
+        return a * k + s * (jnp.cos(ph) * kp + jnp.sin(ph) * n)
+
+    def _coords(self, p, t):
+        k, kp, n = self._frame()
+        a = p @ k
+        x1, x2 = p @ kp, p @ n
+        s = jnp.sqrt(x1 * x1 + x2 * x2)
+        beta = jnp.arctan2(x2, x1)
+        theta = self.ray_angle(a, s)
+        return a, s, beta, theta
+
+    def sdf(self, p, t=0.0):
+        a, s, beta, theta = self._coords(p, t)
+        rho = jnp.sqrt(a * a + s * s)
+        dev = beta - self.phi(theta, t)
+        sheet = jnp.where(jnp.cos(dev) > 0, jnp.abs(s * jnp.sin(dev)), s + rho) - self.thickness / 2
+        th = jnp.asarray(self.theta_chord)
+        chord = jnp.interp(theta, th, jnp.asarray(self.chord))
+        outline = jnp.maximum(rho - chord, jnp.maximum(th[0] - theta, theta - th[-1]) * rho)
+        return jnp.maximum(sheet, outline)
+
+    def velocity(self, p, t=0.0):
+        """Deformation velocity ``phi_dot(theta(p), t) k x p`` in the fin frame."""
+        k, _, _ = self._frame()
+        _, _, _, theta = self._coords(p, t)
+        return self.phi_dot(theta, t)[..., None] * jnp.cross(k, p)
+
+    def mean_angular_velocity(self, t, n: int = 64):
+        """Ray-averaged ``phi_dot`` (for the fin input power of eq. 34)."""
+        th = jnp.linspace(self.theta_chord[0], self.theta_chord[-1], n)
+        return jnp.mean(self.phi_dot(th, t))
+
+    def bounds(self):
+        r = float(np.max(self.chord)) + float(self.thickness)
+        return -np.full(3, r), np.full(3, r)

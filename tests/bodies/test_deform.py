@@ -1,0 +1,65 @@
+"""Fin-ray deformation (eqs. 24-29): kinematics by AD, distances on the sheet, the paper's laws."""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from finray.bodies.deform import FinRays, RayCosine, RayPolynomial
+from finray.errors import ModelError
+
+
+def _caudal(axis="z"):
+    deg = math.pi / 180
+    angles = jnp.array([-37.5, -7.5, 7.5, 37.5]) * deg + (0.0 if axis == "z" else math.pi / 2)
+    return FinRays(theta_chord=angles, chord=jnp.array([0.06, 0.05, 0.05, 0.06]),
+                   amplitude=RayPolynomial((16.0, -0.4677, 0.0068), degrees=True),
+                   phase=RayPolynomial((0.0, 0.8)), omega=2 * math.pi, thickness=0.002, axis=axis)
+
+
+def test_case3_amplitude_law_values():
+    """cases.md: A(7.5 deg) = 12.9 deg and A(37.5 deg) = 8.0 deg (Table 2, eq. 25)."""
+    A = RayPolynomial((16.0, -0.4677, 0.0068), degrees=True)
+    assert abs(math.degrees(float(A(math.radians(7.5)))) - 12.87) < 0.01
+    assert abs(math.degrees(float(A(math.radians(37.5)))) - 8.03) < 0.01
+
+
+def test_case4_caudal_cosine_law():
+    law = RayCosine(0.3861, 0.3204, 6.07)
+    assert np.isclose(float(law(0.2)), 0.3861 + 0.3204 * math.cos(0.2 * 6.07))
+
+
+@pytest.mark.parametrize("axis", ["z", "x"])
+def test_velocity_is_the_time_derivative_of_material_points(axis):
+    fin = _caudal(axis)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        rho, th, t = rng.uniform(0.005, 0.05), rng.uniform(-0.6, 0.6), rng.uniform(0, 2)
+        th += 0.0 if axis == "z" else math.pi / 2
+        x, xdot = jax.jvp(lambda tt: fin.material_point(rho, th, tt), (jnp.asarray(t),), (jnp.asarray(1.0),))
+        assert np.allclose(fin.velocity(x[None], t)[0], xdot, atol=1e-12)
+        # the deformed mid-surface is inside the sheet, half a thickness from its faces
+        assert abs(float(fin.sdf(x[None], t)[0]) + fin.thickness / 2) < 1e-12
+
+
+def test_flat_sheet_distance_is_exact():
+    fin = FinRays(theta_chord=jnp.array([-0.5, 0.5]), chord=jnp.array([0.1, 0.1]),
+                  amplitude=RayPolynomial((0.0,)), phase=RayPolynomial((0.0,)), omega=1.0, thickness=0.004)
+    for dy in (0.0, 0.001, 0.01, -0.02):
+        p = jnp.array([[0.05, dy, 0.01]])  # inside the planform, off the plane by dy
+        assert abs(float(fin.sdf(p)[0]) - (abs(dy) - 0.002)) < 1e-12
+    assert float(fin.sdf(jnp.array([[0.2, 0.0, 0.0]]))[0]) > 0.09  # beyond the chord
+
+
+def test_bad_fin_input():
+    with pytest.raises(ModelError, match="chords must be positive"):
+        FinRays(jnp.array([0.0, 1.0]), jnp.array([0.1, -0.1]), RayPolynomial((0.0,)), RayPolynomial((0.0,)), 1.0, 0.01)
+    with pytest.raises(ModelError, match="ray angles must lie in"):
+        FinRays(jnp.array([-0.2, 1.0]), jnp.array([0.1, 0.1]), RayPolynomial((0.0,)), RayPolynomial((0.0,)), 1.0,
+                0.01, axis="x")
+    with pytest.raises(ModelError, match="thickness must be positive"):
+        FinRays(jnp.array([0.0, 1.0]), jnp.array([0.1, 0.1]), RayPolynomial((0.0,)), RayPolynomial((0.0,)), 1.0, 0.0)
