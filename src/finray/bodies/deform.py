@@ -90,6 +90,10 @@ class FinRays:
     axis: str = "z"
 
     def __post_init__(self):
+        from finray.bodies.geometry import concrete
+
+        if not concrete(self.theta_chord, self.chord, self.thickness):
+            return
         th = np.asarray(self.theta_chord, dtype=float)
         ch = np.asarray(self.chord, dtype=float)
         if th.ndim != 1 or th.shape != ch.shape or th.size < 2 or np.any(np.diff(th) <= 0):

@@ -54,7 +54,23 @@ class Shape:
         return Union((self, other))
 
 
+def concrete(*values) -> bool:
+    """True when every value is a concrete number or array (not a tracer or placeholder).
+
+    Pytree unflattening rebuilds shapes from traced or placeholder leaves; validation
+    runs only when the values are real.
+    """
+    for v in values:
+        if isinstance(v, jax.core.Tracer):
+            return False
+        if not isinstance(v, (int, float, np.ndarray, np.generic, jax.Array, list, tuple)):
+            return False
+    return True
+
+
 def _positive(value, name, where):
+    if not concrete(value):
+        return
     v = np.asarray(value, dtype=float)
     if not np.all(np.isfinite(v)) or np.any(v <= 0):
         raise ModelError(f"{where}: {name} must be positive, got {value}")
@@ -163,6 +179,8 @@ class TaperedCapsule(Shape):
     r1: Any
 
     def __post_init__(self):
+        if not concrete(self.length, self.r0, self.r1):
+            return
         _positive(self.length, "length", "tapered capsule")
         _positive([self.r0, self.r1], "radii", "tapered capsule")
         if abs(float(self.r0) - float(self.r1)) >= float(self.length):
@@ -192,6 +210,8 @@ class Polygon(Shape):
     vertices: Any
 
     def __post_init__(self):
+        if not concrete(self.vertices):
+            return
         v = np.asarray(self.vertices, dtype=float)
         if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3 or not np.all(np.isfinite(v)):
             raise ModelError("polygon: vertices must be a finite (M >= 3, 2) array")

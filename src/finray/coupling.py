@@ -1,0 +1,181 @@
+"""The coupled step: tree kinematics -> masks -> fluid -> momentum projection -> tree.
+
+Brinkman penalisation with a generalised momentum projection (Gazzola et al. 2011,
+extended to the free degrees of freedom of the tree; ``methods.md`` 2.2 and
+``docs/coupling.md``). One fluid of density ``rho`` fills the domain, bodies
+included; each step:
+
+1. the tree moves with its current velocities: base pose and free hinge angles
+   advance by ``dt`` (symplectic Euler), prescribed hinges and base DoFs take their
+   laws at ``t + dt``;
+2. masks ``chi_k`` at the new configuration (``finray.bodies.raster``);
+3. in every Runge-Kutta stage of the fluid step, after convection and diffusion:
+   the mask momenta ``h_k = sum W phi^T (u* - u_def)`` and grid inertias
+   ``I^W_k = sum W phi^T phi`` with the *same* weights ``W = rho h^d chi_face``
+   (pitfall 1) are projected onto the admissible tree velocities
+   (:func:`finray.mbd.momentum_projection`, the impulse form of the hybrid
+   recursion); the solid velocity is rebuilt from the projected velocities and
+   imposed by penalisation; the pressure projection enforces
+   ``div u = chi div u_s``;
+4. the projected velocities become the tree's new velocities; the actuator
+   torques are the constraint impulses of the prescribed hinges over ``dt``.
+
+No hydrodynamic force is integrated explicitly, so there is no added-mass
+instability at density ratio 1: body and fluid share one momentum field.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import Any, NamedTuple, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from finray.bodies.raster import rasterize, solid_velocity
+from finray.fluid import flow, immersed
+from finray.fluid.grid import Grid
+from finray.fluid.poisson import pressure_projection
+from finray.mbd import spatial
+from finray.mbd.kinematics import forward_kinematics, world_twists
+from finray.mbd.model import Model
+from finray.mbd.projection import momentum_projection
+from finray.mbd.state import State, impose_prescribed
+
+__all__ = ["CoupledState", "CoupledInfo", "advance_configuration", "grid_momenta", "coupled_step",
+           "run_coupled"]
+
+
+class CoupledState(NamedTuple):
+    mbd: State
+    fluid: flow.FlowState
+
+
+class CoupledInfo(NamedTuple):
+    t: Any
+    torque: Any  # (N,) hinge torques (actuator torque of prescribed hinges)
+    forces: Any  # immersed.Forces on the shaped bodies (surface-stress integral)
+    max_div: Any
+    umax: Any
+
+
+def advance_configuration(model: Model, s: State, dt) -> State:
+    """Move the tree by ``dt`` with its current velocities (step 1)."""
+    nu = s.velocity
+    if model.dim == 2:
+        ori = s.orientation + dt * nu[0]
+        pos = s.position + dt * nu[1:]
+    else:
+        w = nu[:3]
+        ang = jnp.linalg.norm(w) * dt
+        axis = w / jnp.maximum(jnp.linalg.norm(w), 1e-300)
+        dq = jnp.concatenate([jnp.array([jnp.cos(ang / 2)]), jnp.sin(ang / 2) * axis])
+        ori = spatial.quat_multiply(dq, s.orientation)
+        ori = ori / jnp.linalg.norm(ori)
+        pos = s.position + dt * nu[3:]
+    q = s.q + dt * s.qd
+    new = State(s.t + dt, pos, ori, nu, q, s.qd)
+    return impose_prescribed(model, new)[0]
+
+
+def grid_momenta(model: Model, shaped: Sequence[int], grid: Grid, u, un: immersed.Union, deformation,
+                 poses, rho):
+    """Grid inertia ``I^W`` (N, n, n) and mask momentum ``h`` (N, n), body axes about each origin.
+
+    Faces are given to their owning body; the weight of a face is ``rho h^d chi_face`` (the
+    solid fraction the penalisation uses for ``lam = inf``).
+    """
+    d, N, nv = grid.ndim, model.n_bodies, model.nv
+    nb = len(shaped)
+    hd = grid.h ** d
+    IW = jnp.zeros((nb, nv, nv))
+    H = jnp.zeros((nb, nv))
+    P = jnp.stack([poses[j][:d, d] for j in shaped])  # (nb, d)
+    for a in range(d):
+        x = grid.face_centers(a)
+        own = un.owner_face[a].reshape(-1)
+        W = (rho * hd * un.chi_face[a]).reshape(-1).astype(float)
+        W = jnp.where(un.chi_face[a].reshape(-1) > 0, W, 0.0)
+        r = [x[b].reshape(-1).astype(float) - P[own, b] for b in range(d)]
+        ones, zeros = jnp.ones_like(r[0]), jnp.zeros_like(r[0])
+        if d == 2:
+            ang = [-r[1] if a == 0 else r[0]]
+            lin = [ones if b == a else zeros for b in range(2)]
+        else:  # u_a = v_a + (r x e_a) . omega
+            e = np.eye(3)[a]
+            ang = [r[1] * e[2] - r[2] * e[1], r[2] * e[0] - r[0] * e[2], r[0] * e[1] - r[1] * e[0]]
+            ang = [jnp.asarray(c) + zeros for c in ang]
+            lin = [ones if b == a else zeros for b in range(3)]
+        phi = jnp.stack(ang + lin, axis=-1)  # (F, n)
+        ud = jnp.take_along_axis(deformation[a], un.owner_face[a][None], axis=0)[0].reshape(-1)
+        rel = u[a].reshape(-1).astype(float) - ud.astype(float)
+        IW = IW + jax.ops.segment_sum(W[:, None, None] * phi[:, :, None] * phi[:, None, :], own, nb)
+        H = H + jax.ops.segment_sum((W * rel)[:, None] * phi, own, nb)
+    # to body axes: I_b = G^T I_w G, h_b = G^T h_w with G = blockdiag(R, R)
+    out_I = jnp.zeros((N, nv, nv))
+    out_h = jnp.zeros((N, nv))
+    for k, j in enumerate(shaped):
+        G = spatial.world_axes_transform(poses[j][:d, :d])
+        out_I = out_I.at[j].set(G.T @ IW[k] @ G)
+        out_h = out_h.at[j].set(G.T @ H[k])
+    return out_I, out_h
+
+
+def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Grid,
+                 prm: flow.FlowParams, config: flow.StepConfig = flow.StepConfig(),
+                 density_ratio=None):
+    """One coupled step of size ``dt``; returns ``(CoupledState, CoupledInfo)``."""
+    shaped = [j for j, s in enumerate(shapes) if s is not None]
+    a_s, b_s, c_s = flow._TABLEAUX[config.time_scheme]
+    dtf = jnp.asarray(dt, grid.dtype)
+    mbd = advance_configuration(model, cs.mbd, dt)
+    kin = forward_kinematics(model, mbd)
+    fields = rasterize(grid, shapes, kin.poses, world_twists(model, kin), mbd.t)
+    bodies = fields.bodies
+    u0 = cs.fluid.u
+    v = u0
+    t0 = cs.fluid.t
+    t_prev = t0
+    phis, divs = [], []
+    proj = None
+    for i in range(len(a_s)):
+        R = flow.momentum_rhs(v, grid, t_prev, prm.nu, prm.frame_velocity, config.advection)
+        v = tuple(a_s[i] * x0 + b_s[i] * (x + dtf * r) for x0, x, r in zip(u0, v, R))
+        t_i = t0 + c_s[i] * dtf
+        v = flow.set_boundary_faces(v, grid, t_i)
+        un = immersed.union(bodies, grid)
+        IW, h = grid_momenta(model, shaped, grid, v, un, fields.deformation, kin.poses, prm.rho)
+        proj = momentum_projection(model, mbd, IW, h, dt, density_ratio=density_ratio)
+        twists_new = jax.vmap(lambda T, vb: spatial.world_axes_transform(T[:model.dim, :model.dim]) @ vb)(
+            kin.poses, proj.twists)
+        vel, _ = solid_velocity(grid, shapes, kin.poses, twists_new, mbd.t)
+        bodies = immersed.Bodies(bodies.chi, vel, bodies.center)
+        un = immersed.union(bodies, grid)
+        target = immersed.divergence_source(bodies, un, grid)
+        v, _ = immersed.penalize(v, un, dtf, config.lam)
+        v, phi = pressure_projection(v, grid, target, config.refine)
+        dv = flow.divergence(v, grid)
+        divs.append(jnp.max(jnp.abs(dv - target)))
+        phis.append(phi)
+        t_prev = t_i
+    n = len(a_s)
+    w = [float(np.prod(b_s[i + 1:])) for i in range(n)]
+    p = sum(wi * ph for wi, ph in zip(w, phis)) / dtf
+    Fp, Fv, Mp, Mv = immersed.surface_forces(v, p, bodies, un, grid, prm.nu, prm.rho, config.lift)
+    zero = jnp.zeros_like(Fp)
+    forces = immersed.Forces(Fp, Fv, zero, Mp, Mv, jnp.zeros_like(Mp))
+    new_mbd = mbd._replace(velocity=proj.velocity, qd=proj.qd)
+    fluid = flow.FlowState(v, p, t0 + dtf)
+    info = CoupledInfo(new_mbd.t, proj.torque, forces, jnp.max(jnp.stack(divs)), flow._max_abs(v))
+    return CoupledState(new_mbd, fluid), info
+
+
+@partial(jax.jit, static_argnames=("n_steps", "config"))
+def run_coupled(cs: CoupledState, dt, model: Model, shapes: tuple, grid: Grid, prm: flow.FlowParams,
+                n_steps: int, config: flow.StepConfig = flow.StepConfig(), density_ratio=None):
+    """``n_steps`` coupled steps as one ``lax.scan`` chunk."""
+    def body(s, _):
+        return coupled_step(s, dt, model, shapes, grid, prm, config, density_ratio)
+
+    return jax.lax.scan(body, cs, None, length=n_steps)
