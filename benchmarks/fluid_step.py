@@ -66,6 +66,8 @@ def main(argv=None):
         ("cavity-re1000", lambda: V.cavity(1000.0, quick=q, n=64 if q else 128, t_end=40.0 if q else 60.0)),
         ("cylinder-re40 D/h=10", lambda: V.cylinder_re40(res=10)),
         ("cylinder-re40 D/h=20", lambda: V.cylinder_re40(res=20)),
+        ("cylinder-re100", lambda: V.cylinder_re100(quick=q)),
+        ("sphere-re100", lambda: V.sphere_re100(quick=q)),
     ] + ([] if q else [("cylinder-re40 D/h=20, 24 D x 20 D", lambda: V.cylinder_re40(res=20, lx=24.0, ly=20.0,
                                                                                    t_end=40.0))]):
         t0 = time.perf_counter()

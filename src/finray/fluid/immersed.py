@@ -59,14 +59,15 @@ class Forces(NamedTuple):
         return self.pressure + self.viscous
 
 
-def mask_from_sdf(sdf, h: float, width: float = 1.0, dtype=None):
-    """Smoothed Heaviside of a signed distance (negative inside): ``chi = 1 - H_eps(sdf)``.
+def mask_from_sdf(sdf, h: float, width: float = 1.0, dtype=None, shift: float = 0.0):
+    """Smoothed Heaviside of a signed distance (negative inside): ``chi = 1 - H_eps(sdf + shift h)``.
 
     ``H_eps(s) = 0`` for ``s < -eps``, ``1`` for ``s > eps`` and
     ``(1 + s/eps + sin(pi s / eps)/pi)/2`` between, with ``eps = width * h``: the mollified
     Heaviside of Peskin (2002, Acta Numerica) / Towers (2009), a transition over ``2 width`` cells.
+    ``shift > 0`` moves the transition inward by ``shift`` cells.
     """
-    sdf = jnp.asarray(sdf, dtype)
+    sdf = jnp.asarray(sdf, dtype) + shift * h
     eps = width * h
     s = jnp.clip(sdf / eps, -1.0, 1.0)
     return 1.0 - 0.5 * (1.0 + s + jnp.sin(np.pi * s) / np.pi)

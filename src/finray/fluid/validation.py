@@ -183,3 +183,78 @@ def step_cost(shape, bcs=None, dtype=jnp.float32, n_steps: int = 20, repeats: in
     return {"shape": list(shape), "cells": g.ncells, "ns_per_cell_step": best / n_steps / g.ncells * 1e9,
             "bytes_per_cell": None if nbytes is None else nbytes / g.ncells,
             "device": str(jax.devices()[0])}
+
+
+def _disk_or_ball(g: Grid, center, radius):
+    xs = g.cell_centers()
+    r2 = sum((x - c) ** 2 for x, c in zip(xs, center))
+    return immersed.mask_from_sdf(jnp.sqrt(r2) - radius, g.h)
+
+
+def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 24.0, ly: float = 16.0,
+                   t_end: float | None = None, dtype=jnp.float32):
+    """Vortex shedding behind a fixed cylinder at Re = 100: Strouhal number, mean drag, lift amplitude.
+
+    References (cases.md): mean Cd 1.33-1.40, lift amplitude 0.30-0.35, St 0.164-0.169 (Wu & Shu
+    2009: 1.364, +-0.344; Williamson 1988 fit St = -3.3265/Re + 0.1816 + 1.6e-4 Re = 0.165).
+    Shedding is triggered by a small transverse velocity bump behind the cylinder at t = 0.
+    Statistics over the last third of the run.
+    """
+    res = res or (8 if quick else 20)
+    t_end = t_end or (60.0 if quick else 150.0)
+    D, h = 1.0, 1.0 / res
+    g = Grid((int(lx * res), int(ly * res)), h, [(inflow((1.0, 0.0)), "outflow"), ("slip", "slip")],
+             dtype=dtype)
+    xc = (8.0, 0.5 * ly)
+    b = immersed.make_bodies(g, [_disk_or_ball(g, xc, D / 2)], [g.zeros_velocity()], [xc])
+    X, Y = g.face_centers(1)
+    bump = 0.2 * jnp.exp(-((X - xc[0] - 1.5) ** 2 + (Y - xc[1]) ** 2))
+    st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), bump))
+    t0 = time.perf_counter()
+    st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 100.0), t_end=t_end, cfl=0.3, chunk=400,
+                             bodies=b)
+    wall = time.perf_counter() - t0
+    t = np.concatenate([np.asarray(i.t) for i in hist])
+    F = [i.forces for i in hist]
+    fx = 2.0 * np.concatenate([np.asarray(f.pressure + f.viscous)[:, 0, 0] for f in F])
+    fy = 2.0 * np.concatenate([np.asarray(f.pressure + f.viscous)[:, 0, 1] for f in F])
+    fpen = 2.0 * np.concatenate([np.asarray(f.penalty)[:, 0, 0] for f in F])
+    m = t > t_end * 2.0 / 3.0
+    cl = fy[m] - fy[m].mean()
+    up = np.where((cl[:-1] < 0) & (cl[1:] >= 0))[0]
+    tz = t[m][up] - cl[up] * (t[m][up + 1] - t[m][up]) / (cl[up + 1] - cl[up])
+    st_num = float(D / np.mean(np.diff(tz))) if len(tz) > 2 else float("nan")
+    steps = len(t)
+    return {"cd_mean": float(fx[m].mean()), "cd_momentum_exchange": float(fpen[m].mean()),
+            "cl_amplitude": float(0.5 * (cl.max() - cl.min())), "strouhal": st_num, "res": res,
+            "steps": steps, "max_divergence": max(float(np.max(i.max_div)) for i in hist),
+            "ns_per_cell_step": wall / steps / g.ncells * 1e9}
+
+
+def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, lyz: float = 6.0,
+                 t_end: float | None = None, dtype=jnp.float32):
+    """Fixed sphere at Re = 100 (steady axisymmetric wake): drag against the correlation of Clift,
+    Grace & Weber (1978), Cd = 24/Re (1 + 0.1935 Re^0.6305) = 1.087 for 20 <= Re <= 260."""
+    res = res or (6 if quick else 10)
+    t_end = t_end or (15.0 if quick else 25.0)
+    D, h = 1.0, 1.0 / res
+    n = (int(lx * res), int(lyz * res), int(lyz * res))
+    g = Grid(n, h, [(inflow((1.0, 0.0, 0.0)), "outflow"), ("slip", "slip"), ("slip", "slip")], dtype=dtype)
+    xc = (3.0, 0.5 * lyz, 0.5 * lyz)
+    b = immersed.make_bodies(g, [_disk_or_ball(g, xc, D / 2)], [g.zeros_velocity()], [xc])
+    st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1)),
+                                jnp.zeros(g.face_shape(2))))
+    t0 = time.perf_counter()
+    st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 100.0), t_end=t_end, cfl=0.3, chunk=200,
+                             bodies=b)
+    wall = time.perf_counter() - t0
+    steps = sum(len(i.t) for i in hist)
+    F = hist[-1].forces
+    k = min(50, F.pressure.shape[0])
+    area = np.pi * D ** 2 / 4
+    cd = float(np.mean(np.asarray(F.pressure + F.viscous)[-k:, 0, 0])) / (0.5 * area)
+    cdx = float(np.mean(np.asarray(F.penalty)[-k:, 0, 0])) / (0.5 * area)
+    ref = 24.0 / 100.0 * (1 + 0.1935 * 100.0 ** 0.6305)
+    return {"cd_mean": cd, "cd_momentum_exchange": cdx, "cd_clift_grace_weber": ref, "res": res,
+            "steps": steps, "max_divergence": max(float(np.max(i.max_div)) for i in hist),
+            "ns_per_cell_step": wall / steps / g.ncells * 1e9}
