@@ -36,7 +36,8 @@ def reconstruct(qm1, q0, q1, q2, vel, scheme: str = "quick"):
     if scheme == "upwind":
         return jnp.where(vel >= 0, q0, q1)
     if scheme == "quick":
-        return jnp.where(vel >= 0, _limited_quick_face(qm1, q0, q1), _limited_quick_face(q2, q1, q0))
+        pos = vel >= 0  # pick the upwind-biased stencil first, then limit once
+        return _limited_quick_face(jnp.where(pos, qm1, q2), jnp.where(pos, q0, q1), jnp.where(pos, q1, q0))
     raise ValueError(f"unknown advection scheme {scheme!r}; valid: {', '.join(SCHEMES)}")
 
 
