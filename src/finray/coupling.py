@@ -39,12 +39,13 @@ from finray.fluid.grid import Grid
 from finray.fluid.poisson import pressure_projection
 from finray.mbd import spatial
 from finray.mbd.kinematics import forward_kinematics, world_twists
+from finray.errors import ModelError
 from finray.mbd.model import Model
 from finray.mbd.projection import momentum_projection
 from finray.mbd.state import State, impose_prescribed
 
 __all__ = ["CoupledState", "CoupledInfo", "advance_configuration", "grid_momenta", "coupled_step",
-           "run_coupled"]
+           "run_coupled", "density_ratios"]
 
 
 class CoupledState(NamedTuple):
@@ -55,6 +56,7 @@ class CoupledState(NamedTuple):
 class CoupledInfo(NamedTuple):
     t: Any
     torque: Any  # (N,) hinge torques (actuator torque of prescribed hinges)
+    base_force: Any  # (n,) generalised force the base constraints exert (towing force), world axes
     forces: Any  # immersed.Forces on the shaped bodies (surface-stress integral)
     max_div: Any
     umax: Any
@@ -122,10 +124,31 @@ def grid_momenta(model: Model, shaped: Sequence[int], grid: Grid, u, un: immerse
     return out_I, out_h
 
 
+def density_ratios(model: Model):
+    """``rho_body / rho_fluid`` per body from the model's masses and volumes.
+
+    ``None`` (neutral buoyancy, no correction) when the model has no fluid density; bodies
+    without volume (virtual bodies the fluid does not see) get 1.
+    """
+    rho = float(model.fluid_density)
+    if rho <= 0:
+        return None
+    vol = np.asarray(model.volume, dtype=float)
+    m = np.asarray(model.mass, dtype=float)
+    r = np.where(vol > 0, m / np.where(vol > 0, rho * vol, 1.0), 1.0)
+    if np.any(r <= 0) and np.any(vol > 0):
+        bad = [model.names[j] for j in range(model.n_bodies) if vol[j] > 0 and r[j] <= 0]
+        raise ModelError(f"density ratio must be positive; bodies {bad} have zero mass")
+    return None if np.allclose(r, 1.0) else jnp.asarray(r)
+
+
 def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Grid,
                  prm: flow.FlowParams, config: flow.StepConfig = flow.StepConfig(),
                  density_ratio=None):
-    """One coupled step of size ``dt``; returns ``(CoupledState, CoupledInfo)``."""
+    """One coupled step of size ``dt``; returns ``(CoupledState, CoupledInfo)``.
+
+    ``density_ratio`` (N,) overrides the ratios from the model (:func:`density_ratios`).
+    """
     shaped = [j for j, s in enumerate(shapes) if s is not None]
     a_s, b_s, c_s = flow._TABLEAUX[config.time_scheme]
     dtf = jnp.asarray(dt, grid.dtype)
@@ -138,7 +161,10 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
     t0 = cs.fluid.t
     t_prev = t0
     phis, divs = [], []
+    stage_torque, stage_force = [], []
     proj = None
+    nu0 = nu_prev = mbd.velocity
+    qd0 = qd_prev = mbd.qd
     for i in range(len(a_s)):
         R = flow.momentum_rhs(v, grid, t_prev, prm.nu, prm.frame_velocity, config.advection)
         v = tuple(a_s[i] * x0 + b_s[i] * (x + dtf * r) for x0, x, r in zip(u0, v, R))
@@ -146,7 +172,15 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
         v = flow.set_boundary_faces(v, grid, t_i)
         un = immersed.union(bodies, grid)
         IW, h = grid_momenta(model, shaped, grid, v, un, fields.deformation, kin.poses, prm.rho)
-        proj = momentum_projection(model, mbd, IW, h, dt, density_ratio=density_ratio)
+        # external impulses (springs, gravity, torque laws) enter each stage like a body
+        # force in the stage's right-hand side: scaled by b_i, so one step adds dt of each
+        # the body velocity this stage's mask momentum refers to: the same Runge-Kutta
+        # combination of the step-start and previous-stage velocities (density correction)
+        ref = mbd._replace(velocity=a_s[i] * nu0 + b_s[i] * nu_prev, qd=a_s[i] * qd0 + b_s[i] * qd_prev)
+        proj = momentum_projection(model, ref, IW, h, b_s[i] * dt, density_ratio=density_ratio)
+        nu_prev, qd_prev = proj.velocity, proj.qd
+        stage_torque.append(proj.torque)
+        stage_force.append(proj.base_force)
         twists_new = jax.vmap(lambda T, vb: spatial.world_axes_transform(T[:model.dim, :model.dim]) @ vb)(
             kin.poses, proj.twists)
         vel, _ = solid_velocity(grid, shapes, kin.poses, twists_new, mbd.t)
@@ -162,19 +196,28 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
     n = len(a_s)
     w = [float(np.prod(b_s[i + 1:])) for i in range(n)]
     p = sum(wi * ph for wi, ph in zip(w, phis)) / dtf
+    # stage impulses enter u^{n+1} with weight w_i; stage i's impulse is force_i * b_i dt
+    torque = sum(w[i] * b_s[i] * stage_torque[i] for i in range(n))
+    base_force = sum(w[i] * b_s[i] * stage_force[i] for i in range(n))
     Fp, Fv, Mp, Mv = immersed.surface_forces(v, p, bodies, un, grid, prm.nu, prm.rho, config.lift)
     zero = jnp.zeros_like(Fp)
     forces = immersed.Forces(Fp, Fv, zero, Mp, Mv, jnp.zeros_like(Mp))
     new_mbd = mbd._replace(velocity=proj.velocity, qd=proj.qd)
     fluid = flow.FlowState(v, p, t0 + dtf)
-    info = CoupledInfo(new_mbd.t, proj.torque, forces, jnp.max(jnp.stack(divs)), flow._max_abs(v))
+    info = CoupledInfo(new_mbd.t, torque, base_force, forces, jnp.max(jnp.stack(divs)), flow._max_abs(v))
     return CoupledState(new_mbd, fluid), info
 
 
-@partial(jax.jit, static_argnames=("n_steps", "config"))
 def run_coupled(cs: CoupledState, dt, model: Model, shapes: tuple, grid: Grid, prm: flow.FlowParams,
                 n_steps: int, config: flow.StepConfig = flow.StepConfig(), density_ratio=None):
-    """``n_steps`` coupled steps as one ``lax.scan`` chunk."""
+    """``n_steps`` coupled steps as one jit-compiled ``lax.scan`` chunk."""
+    if density_ratio is None:
+        density_ratio = density_ratios(model)
+    return _run_chunk(cs, dt, model, shapes, grid, prm, n_steps, config, density_ratio)
+
+
+@partial(jax.jit, static_argnames=("n_steps", "config"))
+def _run_chunk(cs, dt, model, shapes, grid, prm, n_steps, config, density_ratio):
     def body(s, _):
         return coupled_step(s, dt, model, shapes, grid, prm, config, density_ratio)
 
