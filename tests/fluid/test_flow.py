@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from finray.fluid import Grid, divergence, pressure_projection
+from finray.fluid import inflow as flow_inflow
 from finray.fluid import diagnostics, flow
 
 TWO_PI = 2 * np.pi
@@ -152,3 +153,26 @@ def test_gradient_of_kinetic_energy_wrt_viscosity_matches_finite_difference():
     # exact continuum value for comparison of sign and size: d/dnu KE0 e^{-4 nu t} = -4 t KE
     assert grad < 0
     np.testing.assert_allclose(grad, fd, rtol=1e-6)
+
+
+def test_channel_inflow_outflow_develops_poiseuille_second_order():
+    """Uniform inflow U between no-slip walls (H = 1, Re = UH/nu = 10), convective outflow: far from
+    the inlet the flow is plane Poiseuille, u = 6 U y (1 - y) / H^2, dp/dx = -12 nu U / H^2 (exact).
+    Checks the inflow/outflow/no-slip combination and the second-order wall treatment."""
+    nu, U = 0.1, 1.0
+    errs, grads = [], []
+    for n in (8, 16):
+        g = Grid((4 * n, n), 1.0 / n, [(flow_inflow((U, 0.0)), "outflow"), ("noslip", "noslip")],
+                 dtype=jnp.float64)
+        st = flow.initial_state(g, (U * jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1))))
+        st, hist = flow.simulate(st, g, flow.params(g, nu), t_end=8.0, cfl=0.5, chunk=500)
+        y = g.coords(1)
+        i = 3 * n  # x = 3 H, past the entrance length (~0.5 H here)
+        errs.append(float(np.max(np.abs(np.asarray(st.u[0])[i] - 6 * U * y * (1 - y)))))
+        x = g.coords(0)
+        sel = (x > 1.5) & (x < 3.5)
+        grads.append(np.polyfit(x[sel], np.asarray(st.p)[sel, n // 2], 1)[0])
+        assert max(float(np.max(i.max_div)) for i in hist) < 1e-11
+    assert errs[1] < 0.01 and orders(errs)[0] >= 1.9, errs
+    ge = [abs(gr + 12 * nu * U) for gr in grads]
+    assert ge[1] < 0.01 * 12 * nu * U and orders(ge)[0] >= 1.8, grads
