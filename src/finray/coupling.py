@@ -45,7 +45,7 @@ from finray.mbd.projection import momentum_projection
 from finray.mbd.state import State, impose_prescribed
 
 __all__ = ["CoupledState", "CoupledInfo", "advance_configuration", "grid_momenta", "coupled_step",
-           "run_coupled", "density_ratios"]
+           "run_coupled", "density_ratios", "validate_swimmer", "simulate_coupled"]
 
 
 class CoupledState(NamedTuple):
@@ -222,3 +222,101 @@ def _run_chunk(cs, dt, model, shapes, grid, prm, n_steps, config, density_ratio)
         return coupled_step(s, dt, model, shapes, grid, prm, config, density_ratio)
 
     return jax.lax.scan(body, cs, None, length=n_steps)
+
+
+# --------------------------------------------------------------------------- driver
+
+
+def _min_thickness(shape) -> float | None:
+    """The smallest thickness of a shape, where it is known in closed form."""
+    from finray.bodies import geometry as geo
+    from finray.bodies.deform import FinRays
+
+    if isinstance(shape, FinRays):
+        return float(shape.thickness)
+    if isinstance(shape, geo.Ellipse):
+        return float(min(shape.length, shape.width))
+    if isinstance(shape, geo.Ellipsoid):
+        return 2 * float(min(shape.a, shape.b, shape.c))
+    if isinstance(shape, geo.Box):
+        return float(np.min(np.asarray(shape.size)))
+    if isinstance(shape, geo.Circle):
+        return 2 * float(shape.radius)
+    if isinstance(shape, geo.TaperedCapsule):
+        return 2 * float(min(shape.r0, shape.r1))
+    if isinstance(shape, geo.Extruded):
+        return float(shape.thickness)
+    return None
+
+
+def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, min_cells: float = 2.0):
+    """Host-side checks before a coupled run; raises :class:`ModelError` naming what is wrong."""
+    from finray.fluid.immersed import validate_bodies
+
+    if len(shapes) != model.n_bodies:
+        raise ModelError(f"got {len(shapes)} shapes for {model.n_bodies} bodies {list(model.names)}")
+    if all(s is None for s in shapes):
+        raise ModelError("no body has a shape: the fluid would not see the swimmer")
+    if grid.ndim != model.dim:
+        raise ModelError(f"the model is {model.dim}D but the grid is {grid.ndim}D")
+    for j, s in enumerate(shapes):
+        if s is None:
+            continue
+        th = _min_thickness(s)
+        if th is not None and th < min_cells * grid.h:
+            raise ModelError(
+                f"body {model.names[j]!r} is {th / grid.h:.2f} cells thick (thickness {th:g}, h = {grid.h:g}); "
+                f"the grid can represent at least {min_cells:g} cells: refine the grid or thicken the body")
+    density_ratios(model)
+    kin = forward_kinematics(model, impose_prescribed(model, state)[0])
+    fields = rasterize(grid, shapes, kin.poses, world_twists(model, kin), state.t)
+    validate_bodies(grid, fields.bodies)
+    shaped = [j for j, s in enumerate(shapes) if s is not None]
+    solid = np.asarray(fields.bodies.chi) >= 0.5
+    for a_, ja in enumerate(shaped):
+        for b_, jb in enumerate(shaped[a_ + 1:], start=a_ + 1):
+            if model.parent[ja] == jb or model.parent[jb] == ja:
+                continue  # neighbours overlap at their joint by design
+            n = int(np.count_nonzero(solid[a_] & solid[b_]))
+            if n:
+                raise ModelError(f"bodies {model.names[ja]!r} and {model.names[jb]!r} overlap in {n} cells at the start")
+
+
+def simulate_coupled(model: Model, shapes: Sequence, grid: Grid, prm: flow.FlowParams, state: State,
+                     dt: float, n_steps: int, chunk: int = 100, config: flow.StepConfig = flow.StepConfig(),
+                     fluid: flow.FlowState | None = None, callback=None):
+    """Host loop: validate, run chunks of ``lax.scan`` steps, stop on the first non-finite step.
+
+    ``callback(cs, info)`` runs after each chunk (outputs, progress). Returns
+    ``(CoupledState, list of per-chunk CoupledInfo)``.
+    """
+    shapes = tuple(shapes)
+    validate_swimmer(model, shapes, grid, state)
+    if not (np.isfinite(dt) and dt > 0):
+        raise ModelError(f"time step must be positive, got {dt}")
+    dt_adv, dt_visc = (float(x) for x in flow._dt_limits(
+        (fluid or flow.initial_state(grid)).u, grid, prm))
+    if dt > dt_visc * 1.0000001:
+        raise ModelError(f"dt = {dt:.4g} exceeds the viscous stability limit {dt_visc:.4g}")
+    ratios = density_ratios(model)
+    cs = CoupledState(state, fluid if fluid is not None else flow.initial_state(grid))
+    history, done = [], 0
+    while done < n_steps:
+        n = min(chunk, n_steps - done)
+        new, info = run_coupled(cs, dt, model, shapes, grid, prm, n, config, ratios)
+        umax = np.asarray(info.umax)
+        courant = umax * dt / grid.h
+        broken = ~np.isfinite(umax) | (courant > 2.0 * flow.CFL_MAX) | ~np.isfinite(np.asarray(info.torque)).all(1)
+        if broken.any():
+            k = int(np.argmax(broken))
+            good = run_coupled(cs, dt, model, shapes, grid, prm, k, config, ratios)[0] if k else cs
+            where = flow._locate(good.fluid.u, grid)
+            what = "became non-finite" if not np.isfinite(umax[k]) else f"blew up (CFL {courant[k]:.2f})"
+            raise ModelError(f"the coupled run {what} at step {done + k + 1} (t = {float(good.mbd.t) + dt:.6g}); "
+                             f"largest velocity before it: {where}")
+        cs = new
+        history.append(info)
+        done += n
+        if callback is not None:
+            callback(cs, info)
+    return cs, history

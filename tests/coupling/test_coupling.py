@@ -87,3 +87,46 @@ def test_heavy_cylinder_falls_and_light_one_rises_at_the_correlation_terminal_ve
     assert abs(v_light - 1.0) < 0.05, v_light
     # the density correction makes the steady state independent of the density ratio
     assert abs(abs(v_heavy) - v_light) < 0.01
+
+
+def _three_link_setup(n=24):
+    model = swimmers.three_link()
+    grid = _periodic_grid(6 * n, 4 * n, 1 / n, (-3.0, -2.0))
+    return model, grid, flow.params(grid, nu=1 / 200)
+
+
+def test_bad_coupled_input_gives_clear_errors():
+    import pytest
+
+    from finray.errors import ModelError
+
+    model, grid, prm = _three_link_setup()
+    s = initial_state(model)
+    thin = tuple(geo.Ellipse(1.0, 0.05) for _ in range(3))  # 1.2 cells at h = 1/24
+    with pytest.raises(ModelError, match=r"body 'B0' is 1\.20 cells thick"):
+        coupling.simulate_coupled(model, thin, grid, prm, s, 0.01, 1)
+    with pytest.raises(ModelError, match="got 2 shapes for 3 bodies"):
+        coupling.simulate_coupled(model, thin[:2], grid, prm, s, 0.01, 1)
+    # two sibling fins hinged at the same place: not neighbours, they overlap
+    from finray.mbd import Hinge
+
+    e = inertia.ellipse(1.0, 0.3, 1.0)
+    twins = build_model([Body("B0", e), Body("left", e), Body("right", e)], [-1, 0, 0],
+                        [None, Hinge.at([-0.6, 0.0], [-0.6, 0.0]), Hinge.at([-0.6, 0.0], [-0.6, 0.0])], dim=2)
+    shapes = tuple(geo.Ellipse(1.0, 0.3) for _ in range(3))
+    with pytest.raises(ModelError, match="bodies 'left' and 'right' overlap in"):
+        coupling.validate_swimmer(twins, shapes, grid, initial_state(twins))
+    bad = build_model([Body("c", inertia.direct(0.0, [0, 0], 0.0, volume=1.0)), Body("d", inertia.ellipse(1, 1, 1))],
+                      [-1, 0], [None, None], dim=2, fluid_density=1.0)
+    with pytest.raises(ModelError, match="density ratio must be positive"):
+        coupling.density_ratios(bad)
+
+
+def test_driver_runs_and_reports_chunks():
+    model, grid, prm = _three_link_setup()
+    shapes = tuple(geo.Ellipse(1.0, 0.1) for _ in range(3))
+    calls = []
+    cs, hist = coupling.simulate_coupled(model, shapes, grid, prm, initial_state(model), 2 * math.pi / 500, 60,
+                                         chunk=25, callback=lambda c, i: calls.append(float(c.mbd.t)))
+    assert len(hist) == 3 and len(calls) == 3
+    assert abs(calls[-1] - 60 * 2 * math.pi / 500) < 1e-9
