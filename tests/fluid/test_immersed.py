@@ -226,3 +226,28 @@ def test_accelerating_cylinder_added_mass():
     assert 1.0 < surf < 1.06, surf
     assert surf < pen < 1.5 * surf, (surf, pen)
     assert abs(float(F.pressure[-1, 0, 1])) < 1e-6 * ma  # symmetric about the axis of motion
+
+
+def test_moving_frame_with_body_is_exactly_galilean():
+    """A cylinder towed at -U through fluid at rest, computed on a grid that follows it (frame
+    velocity -U, lab-frame velocities stored, inflow face with lab velocity 0), must reproduce the
+    fixed cylinder in a uniform stream U to round-off: same forces, u_lab = u_fixed - U
+    (methods.md 4.4; the flux, limiter and boundary treatments are shift-invariant)."""
+    U = 1.0
+    bcs_fixed = [(inflow((U, 0.0)), "outflow"), ("slip", "slip")]
+    bcs_tow = [(inflow((0.0, 0.0)), "outflow"), ("slip", "slip")]
+    res = []
+    for bcs, frame, u_body, u_init in ((bcs_fixed, 0.0, 0.0, U), (bcs_tow, -U, -U, 0.0)):
+        g = Grid((64, 32), 0.1, bcs, dtype=jnp.float64)
+        b = disk_bodies(g, [(2.0, 1.6)], 0.4,
+                        velocities=[immersed.rigid_velocity(g, (2.0, 1.6), (u_body, 0.0))])
+        st = flow.initial_state(g, (u_init * jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1))))
+        prm = flow.params(g, 0.02, frame_velocity=(frame, 0.0))
+        res.append(flow.run_chunk(st, 0.02, g, prm, 40, b))
+    (s0, i0), (s1, i1) = res
+    np.testing.assert_allclose(np.asarray(s1.u[0]), np.asarray(s0.u[0]) - U, atol=1e-10)
+    np.testing.assert_allclose(np.asarray(s1.u[1]), np.asarray(s0.u[1]), atol=1e-10)
+    for name in ("pressure", "viscous", "penalty"):
+        a, c = np.asarray(getattr(i0.forces, name)), np.asarray(getattr(i1.forces, name))
+        np.testing.assert_allclose(c, a, atol=1e-9 * np.abs(a).max())
+    assert float(i0.forces.pressure[-1, 0, 0]) > 0.1
