@@ -173,23 +173,37 @@ def solve_poisson(f: jax.Array, grid: Grid) -> jax.Array:
     if grid.pressure_singular:
         f = f - jnp.mean(f)
     kinds = [axis_transform(grid, a) for a in range(grid.ndim)]
-    y = f
-    for a, kd in enumerate(kinds):
-        if kd != "fft":
-            y = _REAL[kd][0](y, axis=a)
-    per = tuple(a for a, kd in enumerate(kinds) if kd == "fft")
+    d = grid.ndim
     inv = _symbol(grid, dtype)
+    # Real transforms act on the last axis; keep the array in a permuted layout between them so
+    # that each axis is moved to the end once on the way in and once on the way out.
+    perm = list(range(d))
+    y = f
+
+    def to_end(y, perm, a):
+        pos = perm.index(a)
+        if pos != d - 1:
+            y = jnp.moveaxis(y, pos, -1)
+            perm = perm[:pos] + perm[pos + 1:] + [a]
+        return y, perm
+
+    real = [a for a in reversed(range(d)) if kinds[a] != "fft"]
+    for a in real:
+        y, perm = to_end(y, perm, a)
+        y = _REAL[kinds[a]][0](y, axis=-1)
+    inv = jnp.transpose(inv, perm)
+    per = tuple(i for i, a in enumerate(perm) if kinds[a] == "fft")
     if per:
         shp = y.shape
         y = jnp.fft.rfftn(y, axes=per)
-        inv = inv[tuple(slice(0, y.shape[a]) if a == per[-1] else slice(None) for a in range(y.ndim))]
-        y = jnp.fft.irfftn(y * inv, s=[shp[a] for a in per], axes=per).astype(dtype)
+        inv = inv[tuple(slice(0, y.shape[i]) if i == per[-1] else slice(None) for i in range(d))]
+        y = jnp.fft.irfftn(y * inv, s=[shp[i] for i in per], axes=per).astype(dtype)
     else:
         y = y * inv
-    for a, kd in enumerate(kinds):
-        if kd != "fft":
-            y = _REAL[kd][1](y, axis=a)
-    return y
+    for a in reversed(real):
+        y, perm = to_end(y, perm, a)
+        y = _REAL[kinds[a]][1](y, axis=-1)
+    return jnp.transpose(y, np.argsort(perm))
 
 
 def pressure_projection(u, grid: Grid, div_target=None, refine: int = 0):
