@@ -33,7 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from finray.bodies.raster import rasterize, solid_velocity
+from finray.bodies.raster import body_masks, divergence_target, owner_velocity, union_of
 from finray.fluid import flow, immersed
 from finray.fluid.grid import Grid
 from finray.fluid.poisson import pressure_projection
@@ -110,8 +110,7 @@ def grid_momenta(model: Model, shaped: Sequence[int], grid: Grid, u, un: immerse
             ang = [jnp.asarray(c) + zeros for c in ang]
             lin = [ones if b == a else zeros for b in range(3)]
         phi = jnp.stack(ang + lin, axis=-1)  # (F, n)
-        ud = jnp.take_along_axis(deformation[a], un.owner_face[a][None], axis=0)[0].reshape(-1)
-        rel = u[a].reshape(-1).astype(float) - ud.astype(float)
+        rel = u[a].reshape(-1).astype(float) - deformation[a].reshape(-1).astype(float)
         IW = IW + jax.ops.segment_sum(W[:, None, None] * phi[:, :, None] * phi[:, None, :], own, nb)
         H = H + jax.ops.segment_sum((W * rel)[:, None] * phi, own, nb)
     # to body axes: I_b = G^T I_w G, h_b = G^T h_w with G = blockdiag(R, R)
@@ -150,12 +149,15 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
     ``density_ratio`` (N,) overrides the ratios from the model (:func:`density_ratios`).
     """
     shaped = [j for j, s in enumerate(shapes) if s is not None]
+    nb = len(shaped)
     a_s, b_s, c_s = flow._TABLEAUX[config.time_scheme]
     dtf = jnp.asarray(dt, grid.dtype)
     mbd = advance_configuration(model, cs.mbd, dt)
     kin = forward_kinematics(model, mbd)
-    fields = rasterize(grid, shapes, kin.poses, world_twists(model, kin), mbd.t)
-    bodies = fields.bodies
+    chi = body_masks(grid, shapes, kin.poses, mbd.t)
+    un = union_of(grid, chi)
+    centers = jnp.stack([kin.poses[j][: model.dim, model.dim] for j in shaped]).astype(grid.dtype)
+    _, deformation = owner_velocity(grid, shapes, un, kin.poses, world_twists(model, kin), mbd.t)
     u0 = cs.fluid.u
     v = u0
     t0 = cs.fluid.t
@@ -170,12 +172,11 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
         v = tuple(a_s[i] * x0 + b_s[i] * (x + dtf * r) for x0, x, r in zip(u0, v, R))
         t_i = t0 + c_s[i] * dtf
         v = flow.set_boundary_faces(v, grid, t_i)
-        un = immersed.union(bodies, grid)
-        IW, h = grid_momenta(model, shaped, grid, v, un, fields.deformation, kin.poses, prm.rho)
+        IW, h = grid_momenta(model, shaped, grid, v, un, deformation, kin.poses, prm.rho)
+        # the body velocity this stage's mask momentum refers to: the same Runge-Kutta
+        # combination of the step-start and previous-stage velocities (density correction);
         # external impulses (springs, gravity, torque laws) enter each stage like a body
         # force in the stage's right-hand side: scaled by b_i, so one step adds dt of each
-        # the body velocity this stage's mask momentum refers to: the same Runge-Kutta
-        # combination of the step-start and previous-stage velocities (density correction)
         ref = mbd._replace(velocity=a_s[i] * nu0 + b_s[i] * nu_prev, qd=a_s[i] * qd0 + b_s[i] * qd_prev)
         proj = momentum_projection(model, ref, IW, h, b_s[i] * dt, density_ratio=density_ratio)
         nu_prev, qd_prev = proj.velocity, proj.qd
@@ -183,10 +184,9 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
         stage_force.append(proj.base_force)
         twists_new = jax.vmap(lambda T, vb: spatial.world_axes_transform(T[:model.dim, :model.dim]) @ vb)(
             kin.poses, proj.twists)
-        vel, _ = solid_velocity(grid, shapes, kin.poses, twists_new, mbd.t)
-        bodies = immersed.Bodies(bodies.chi, vel, bodies.center)
-        un = immersed.union(bodies, grid)
-        target = immersed.divergence_source(bodies, un, grid)
+        us, _ = owner_velocity(grid, shapes, un, kin.poses, twists_new, mbd.t)
+        un = un._replace(us_face=us)
+        target = divergence_target(grid, un, nb)
         v, _ = immersed.penalize(v, un, dtf, config.lam)
         v, phi = pressure_projection(v, grid, target, config.refine)
         dv = flow.divergence(v, grid)
@@ -199,6 +199,7 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
     # stage impulses enter u^{n+1} with weight w_i; stage i's impulse is force_i * b_i dt
     torque = sum(w[i] * b_s[i] * stage_torque[i] for i in range(n))
     base_force = sum(w[i] * b_s[i] * stage_force[i] for i in range(n))
+    bodies = immersed.Bodies(chi, (), centers)
     Fp, Fv, Mp, Mv = immersed.surface_forces(v, p, bodies, un, grid, prm.nu, prm.rho, config.lift)
     zero = jnp.zeros_like(Fp)
     forces = immersed.Forces(Fp, Fv, zero, Mp, Mv, jnp.zeros_like(Mp))
@@ -269,10 +270,12 @@ def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, m
                 f"the grid can represent at least {min_cells:g} cells: refine the grid or thicken the body")
     density_ratios(model)
     kin = forward_kinematics(model, impose_prescribed(model, state)[0])
-    fields = rasterize(grid, shapes, kin.poses, world_twists(model, kin), state.t)
-    validate_bodies(grid, fields.bodies)
+    chi = body_masks(grid, shapes, kin.poses, state.t)
     shaped = [j for j, s in enumerate(shapes) if s is not None]
-    solid = np.asarray(fields.bodies.chi) >= 0.5
+    d = grid.ndim
+    vel = tuple(jnp.zeros((len(shaped),) + grid.face_shape(a), grid.dtype) for a in range(d))
+    validate_bodies(grid, immersed.Bodies(chi, vel, jnp.zeros((len(shaped), d), grid.dtype)))
+    solid = np.asarray(chi) >= 0.5
     for a_, ja in enumerate(shaped):
         for b_, jb in enumerate(shaped[a_ + 1:], start=a_ + 1):
             if model.parent[ja] == jb or model.parent[jb] == ja:

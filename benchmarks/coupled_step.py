@@ -1,0 +1,94 @@
+"""Cost of one coupled step (masks + fluid + momentum projection + MBD) against the bare
+fluid step on the same grid, in 2D and 3D.
+
+2D: a 10-body chain of tapered capsules (an eel of 10 segments, prescribed midline wave)
+on 512 x 256 cells; 3D: an ellipsoidal body with a deforming caudal fin on 96 x 48 x 48
+cells. Times are the best of a few repeats of a jit-compiled ``lax.scan`` chunk, divided
+by the number of steps. Run: ``python benchmarks/coupled_step.py [--quick]``.
+Aim (issue 4): coupled step at most 1.3x the bare fluid step for a 10-body swimmer.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import time
+
+import jax
+import jax.numpy as jnp
+
+import finray
+from finray import coupling
+from finray.bodies import geometry as geo
+from finray.bodies.deform import FinRays, RayPolynomial
+from finray.fluid import flow
+from finray.fluid.grid import Grid
+from finray.mbd import Body, Hinge, build_model, inertia, initial_state
+from finray.mbd.motion import MidlineHingeAngle
+
+
+def eel10():
+    L, n = 1.0, 10
+    ds = L / n
+    w = lambda s: 0.08 - 0.06 * (s / L) ** 2  # noqa: E731
+    bodies, parent, hinges, shapes = [], [], [], []
+    for i in range(n):
+        r0, r1 = w(i * ds) / 2, w((i + 1) * ds) / 2
+        bodies.append(Body(f"S{i}", inertia.trapezoid_segment(ds, 2 * r0, 2 * r1, 1.0)))
+        parent.append(i - 1)
+        hinges.append(None if i == 0 else Hinge.at([ds, 0.0], mode="prescribed",
+                      law=MidlineHingeAngle(s=i * ds, ds=ds, length=L, period=1.0)))
+        shapes.append(geo.TaperedCapsule(ds, r0, r1))
+    return build_model(bodies, parent, hinges, dim=2), tuple(shapes)
+
+
+def fin3d():
+    deg = math.pi / 180
+    fin = FinRays(jnp.array([-37.5, 37.5]) * deg, jnp.array([0.35, 0.35]),
+                  RayPolynomial((16.0, -0.4677, 0.0068), degrees=True), RayPolynomial((0.0,)), 2 * math.pi, 0.06)
+    model = build_model([Body("body", inertia.ellipsoid(0.5, 0.15, 0.12, 1.0)), Body("caudal", inertia.box(.3, .1, .4, 1.))],
+                        [-1, 0], [None, Hinge.at([-0.5, 0.0, 0.0], angle=math.pi, mode="fixed")], dim=3)
+    return model, (geo.Ellipsoid(0.5, 0.15, 0.12), fin)
+
+
+def best(fn, repeats=3):
+    jax.block_until_ready(fn())
+    t = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn())
+        t = min(t, time.perf_counter() - t0)
+    return t
+
+
+def compare(label, model, shapes, grid, steps, dt):
+    prm = flow.params(grid, nu=1e-3)
+    fs = flow.initial_state(grid)
+    cs = coupling.CoupledState(initial_state(model), fs)
+    t_c = best(lambda: coupling.run_coupled(cs, dt, model, shapes, grid, prm, steps)[0].fluid.u)
+    t_f = best(lambda: flow.run_chunk(fs, dt, grid, prm, steps)[0].u)
+    nc = grid.ncells
+    print(f"{label}: {grid.shape} = {nc:,} cells, {model.n_bodies} bodies: coupled {t_c / steps * 1e3:.2f} ms/step "
+          f"({t_c / steps / nc * 1e9:.0f} ns/cell/step), bare fluid {t_f / steps * 1e3:.2f} ms/step "
+          f"({t_f / steps / nc * 1e9:.0f} ns/cell/step); ratio {t_c / t_f:.2f}x")
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--quick", action="store_true")
+    a = p.parse_args(argv)
+    print(f"finray {finray.__version__}, jax {jax.__version__}, {jax.devices()[0].device_kind}, "
+          f"{platform.machine()}, {os.cpu_count()} cores; float32 fluid")
+    s = 2 if a.quick else 1
+    m, sh = eel10()
+    g2 = Grid((512 // s, 256 // s), 2 * s / 512, [("periodic",) * 2] * 2, origin=(-0.8, -0.5))
+    compare("2D eel", m, sh, g2, 10, 1e-3)
+    m3, sh3 = fin3d()
+    g3 = Grid((96 // s, 48 // s, 48 // s), 2.4 * s / 96, [("periodic",) * 2] * 3, origin=(-1.6, -0.6, -0.6))
+    compare("3D fin", m3, sh3, g3, 5, 1e-3)
+
+
+if __name__ == "__main__":
+    main()
