@@ -99,3 +99,26 @@ def test_projection_with_target_divergence(rng):
     target -= target.mean()
     v, _ = pressure_projection(random_velocity(g, rng, jnp.float64), g, jnp.asarray(target))
     np.testing.assert_allclose(np.asarray(divergence(v, g)), target, atol=1e-11)
+
+
+@pytest.mark.parametrize("bcs", GRIDS_2D + GRIDS_3D)
+@pytest.mark.parametrize("dtype, tol", [(jnp.float32, 1e-5), (jnp.float64, 1e-11)])
+def test_projection_absolute_divergence_smooth_field(bcs, dtype, tol):
+    """A smooth, strongly divergent field with max |u| = 1 on a unit box (h = 1/16): absolute
+    max |div u| after one projection, the bound of the issue (1e-5 in float32, ~1e-12 in float64).
+    The field's divergence is O(20), far more than a time step produces, so in float32 one
+    iterative refinement (``refine=1``) is used; the floor is then ~ 4 eps max|u| / h."""
+    shape = (16, 12) if len(bcs) == 2 else (16, 12, 8)
+    g = Grid(shape, 1.0 / 16, list(bcs), dtype=dtype)
+
+    def field(*x):
+        s = sum(np.sin(2.1 * (k + 1) * xk + 0.3 * k) for k, xk in enumerate(x))
+        return tuple(np.cos(1.7 * x[a]) * s for a in range(len(x)))
+
+    from conftest import zero_wall_normals
+    u = zero_wall_normals(g, [np.asarray(c, np.float64) for c in g.velocity_from_function(field)])
+    umax = max(np.abs(c).max() for c in u)
+    u = tuple(jnp.asarray(c / umax, dtype) for c in u)
+    v, _ = pressure_projection(u, g, refine=1 if dtype == jnp.float32 else 0)
+    assert float(jnp.max(jnp.abs(divergence(u, g)))) > 1.0
+    assert float(jnp.max(jnp.abs(divergence(v, g)))) <= tol
