@@ -75,14 +75,15 @@ class FlowParams(NamedTuple):
 @dataclasses.dataclass(frozen=True)
 class StepConfig:
     """Static choices: advection scheme, time scheme, penalisation factor ``lam`` (inf allowed),
-    fluid-side lift distances (cells) of the viscous stress, projection refinements (float32 on
-    big grids)."""
+    fluid-side lift distances (cells) of the viscous stress, iterative refinements of each
+    projection (``None``: 1 in float32, which keeps |div u| <= 1e-5 on grids up to ~128^2 at
+    |u| ~ 1, and 0 in float64)."""
 
     advection: str = "quick"
     time_scheme: str = "rk2"
     lam: float = math.inf
     lift: tuple = (2.0, 3.0)
-    refine: int = 0
+    refine: int | None = None
 
     def __post_init__(self):
         if self.advection not in SCHEMES:

@@ -206,7 +206,7 @@ def solve_poisson(f: jax.Array, grid: Grid) -> jax.Array:
     return jnp.transpose(y, np.argsort(perm))
 
 
-def pressure_projection(u, grid: Grid, div_target=None, refine: int = 0):
+def pressure_projection(u, grid: Grid, div_target=None, refine: int | None = None):
     """Project face velocities ``u`` onto ``div u = div_target`` (0 by default).
 
     Solves ``laplacian(phi) = div(u) - div_target`` and returns ``(u - grad(phi), phi)``.  With the
@@ -216,8 +216,11 @@ def pressure_projection(u, grid: Grid, div_target=None, refine: int = 0):
 
     ``refine`` extra solves on the remaining divergence (iterative refinement) remove the part of
     the round-off that grows with the condition number of the Laplacian (~ N^2); in float32 one
-    refinement brings ``|div u| h / |u|`` from ~1e-6 down to ~1e-7 on large grids.
+    refinement brings ``|div u| h / |u|`` from ~1e-6 down to ~1e-7 on large grids.  ``None``
+    (default) means 1 for float32 and 0 for float64.
     """
+    if refine is None:
+        refine = 1 if u[0].dtype == jnp.float32 else 0
     phi = 0.0
     for _ in range(refine + 1):
         rhs = divergence(u, grid)
