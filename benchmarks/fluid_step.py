@@ -45,13 +45,15 @@ def main(argv=None):
     big2d = (256, 256) if args.quick else (1024, 1024)
     big3d = (32, 32, 32) if args.quick else ((128, 128, 128) if jax.devices()[0].platform != "cpu"
                                              else (64, 64, 64))
+    from finray.fluid.flow import StepConfig
     for shape, bcs, label in [
         (big2d, None, "cavity walls (DCT x DCT)"),
         (big2d, [("periodic", "periodic")] * 2, "periodic (FFT x FFT)"),
         (big3d, None, "3D cavity walls (DCT^3)"),
     ]:
-        t0 = time.perf_counter()
-        show(f"step_cost {label}", V.step_cost(shape, bcs, dtype=dtype), t0)
+        for cfg in (StepConfig(), StepConfig(refine=0)):
+            t0 = time.perf_counter()
+            show(f"step_cost {label}", V.step_cost(shape, bcs, dtype=dtype, config=cfg), t0)
     if shutil.which("icoFoam") is None:
         print(json.dumps({"case": "icoFoam", "status": "not available on this machine (no OpenFOAM); "
                           "no ratio measured"}), flush=True)

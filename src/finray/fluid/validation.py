@@ -155,8 +155,10 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
             "ns_per_cell_step": wall / steps / g.ncells * 1e9}
 
 
-def step_cost(shape, bcs=None, dtype=jnp.float32, n_steps: int = 20, repeats: int = 3):
-    """Nanoseconds per cell per step (RK2, two exact projections) and compiled bytes per cell."""
+def step_cost(shape, bcs=None, dtype=jnp.float32, n_steps: int = 20, repeats: int = 3,
+              config: flow.StepConfig = flow.StepConfig()):
+    """Nanoseconds per cell per step (RK2: two stages, each with an exact projection, plus one
+    refinement solve per projection in float32 by default) and compiled bytes per cell."""
     d = len(shape)
     if bcs is None:
         bcs = [("noslip", "noslip")] * (d - 1) + [("noslip", noslip((1.0,) + (0.0,) * (d - 1)))]
@@ -166,21 +168,22 @@ def step_cost(shape, bcs=None, dtype=jnp.float32, n_steps: int = 20, repeats: in
     st = flow.initial_state(g, u)
     prm = flow.params(g, 1e-3)
     dt = 0.2 * g.h
-    compiled = flow.run_chunk.lower(st, dt, g, prm, n_steps).compile()
+    compiled = flow.run_chunk.lower(st, dt, g, prm, n_steps, None, config).compile()
     mem = compiled.memory_analysis()
-    out = compiled(st, dt, g, prm)
+    out = compiled(st, dt, g, prm, None)
     jax.block_until_ready(out)
     best = np.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
-        out = compiled(st, dt, g, prm)
+        out = compiled(st, dt, g, prm, None)
         jax.block_until_ready(out)
         best = min(best, time.perf_counter() - t0)
     nbytes = None
     if mem is not None:
         nbytes = (mem.temp_size_in_bytes + mem.argument_size_in_bytes + mem.output_size_in_bytes
                   - getattr(mem, "alias_size_in_bytes", 0))
-    return {"shape": list(shape), "cells": g.ncells, "ns_per_cell_step": best / n_steps / g.ncells * 1e9,
+    return {"shape": list(shape), "cells": g.ncells, "refine": config.refine,
+            "ns_per_cell_step": best / n_steps / g.ncells * 1e9,
             "bytes_per_cell": None if nbytes is None else nbytes / g.ncells,
             "device": str(jax.devices()[0])}
 
