@@ -176,3 +176,25 @@ def test_channel_inflow_outflow_develops_poiseuille_second_order():
     assert errs[1] < 0.01 and orders(errs)[0] >= 1.9, errs
     ge = [abs(gr + 12 * nu * U) for gr in grads]
     assert ge[1] < 0.01 * 12 * nu * U and orders(ge)[0] >= 1.8, grads
+
+
+def test_time_dependent_inflow_moves_the_column_and_sets_the_pressure_gradient():
+    """Slip walls, inflow U(t) = 1 + 0.5 sin 2t, outflow: incompressibility makes the whole column
+    move with U(t) (exact: u = U(t), v = 0) and the pressure gradient is dp/dx = -U'(t); with p = 0
+    at the outflow face x = L the pressure is -U'(t) (x - L)."""
+    L, n = 2.0, 32
+
+    def U(t):
+        return 1.0 + 0.5 * jnp.sin(2.0 * t)
+
+    g = Grid((n, 8), L / n, [(flow_inflow(None, profile=lambda t: jnp.stack([U(t), 0.0 * t])), "outflow"),
+                             ("slip", "slip")], dtype=jnp.float64)
+    st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1))))
+    dt = 0.01
+    st, info = flow.run_chunk(st, dt, g, flow.params(g, 0.01), 50, None, flow.StepConfig())
+    t = float(st.t)
+    np.testing.assert_allclose(np.asarray(st.u[0]), float(U(t)), atol=1e-12)
+    assert float(jnp.max(jnp.abs(st.u[1]))) < 1e-12
+    x = g.coords(0)
+    dUdt = 1.0 * np.cos(2.0 * (t - 0.5 * dt))  # the step's pressure is centred in the step
+    np.testing.assert_allclose(np.asarray(st.p)[:, 3], -dUdt * (x - L), rtol=2e-3, atol=1e-4)
