@@ -27,6 +27,7 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from finray.mbd import spatial
 from finray.mbd.spatial import congruence, mtv, mv
@@ -176,17 +177,22 @@ def tree_solve(model: Model, X, S, inertia, bias, c, tau_free, known, B, c0, bas
     # base (eq. 7), in world-axes generalised coordinates xi with a_0 = B xi + c0
     M = B.T @ IA[r] @ B
     b = B.T @ (IA[r] @ c0 + pA[r])
-    free = jnp.asarray(model.free_base_dofs, dtype=int)
-    cons = jnp.asarray(model.constrained_base_dofs, dtype=int)
-    xi = base_known
-    if len(model.free_base_dofs):
-        rhs = -b[free]
-        if len(model.constrained_base_dofs):
-            rhs = rhs - M[jnp.ix_(free, cons)] @ base_known[cons]
-        xi = xi.at[free].set(jnp.linalg.solve(M[jnp.ix_(free, free)], rhs))
-    reaction = M @ xi + b
-    if len(model.free_base_dofs):
-        reaction = reaction.at[free].set(0.0)
+    free = np.asarray(model.free_base_dofs, dtype=int)
+    cons = np.asarray(model.constrained_base_dofs, dtype=int)
+    if len(cons) == 0:  # fully free base: eq. 7 as it stands
+        xi = jnp.linalg.solve(M, -b)
+        reaction = jnp.zeros_like(b)
+    else:
+        xi = base_known
+        if len(free):
+            rhs = -b[free] - M[np.ix_(free, cons)] @ base_known[cons]
+            sol = jnp.linalg.solve(M[np.ix_(free, free)], rhs)
+            pos = {int(i): k for k, i in enumerate(free)}
+            xi = jnp.stack([sol[pos[i]] if i in pos else base_known[i] for i in range(model.nv)])
+        reaction = M @ xi + b
+        free_mask = np.zeros(model.nv, dtype=bool)
+        free_mask[free] = True
+        reaction = jnp.where(free_mask, 0.0, reaction)
 
     acc = [None] * n
     acc[r] = B @ xi + c0

@@ -81,10 +81,14 @@ def impose_prescribed(model: Model, state: State):
     q, qd = state.q, state.qd
     qdd = jnp.zeros(n)
     presc = model.prescribed_hinges
-    if presc:
-        vals = jnp.stack([jnp.stack(evaluate(model.laws[j], t)) for j in presc])  # (P, 3)
-        idx = jnp.asarray(presc)
-        q, qd, qdd = q.at[idx].set(vals[:, 0]), qd.at[idx].set(vals[:, 1]), qdd.at[idx].set(vals[:, 2])
+    if presc:  # stack and select (no scatter: cheap under vmap)
+        zero = jnp.zeros(3)
+        vals = jnp.stack([jnp.stack(evaluate(model.laws[j], t)) if j in presc else zero for j in range(n)])
+        mask = np.zeros(n, dtype=bool)
+        mask[list(presc)] = True
+        q = jnp.where(mask, vals[:, 0], q)
+        qd = jnp.where(mask, vals[:, 1], qd)
+        qdd = jnp.where(mask, vals[:, 2], qdd)
 
     pos, ori, vel = state.position, state.orientation, state.velocity
     acc = jnp.zeros(model.nv)
