@@ -39,7 +39,8 @@ def _cmd_run(args) -> int:
     data = case.run(out, quick=args.quick, overrides=overrides, progress=not args.quiet)
     print(json.dumps(data["headline"], indent=2))
     if not args.quiet:
-        print(f"finray: wrote {out}/summary.json, timeseries.csv and plots", file=sys.stderr)
+        files = ", ".join(sorted(p.name for p in out.iterdir() if not p.name.startswith(".")))
+        print(f"finray: wrote {out}: {files}", file=sys.stderr)
     return 0
 
 

@@ -54,7 +54,7 @@ class CoupledState(NamedTuple):
 
 
 class CoupledInfo(NamedTuple):
-    t: Any
+    state: Any  # the tree's State after the step
     torque: Any  # (N,) hinge torques (actuator torque of prescribed hinges)
     base_force: Any  # (n,) generalised force the base constraints exert (towing force), world axes
     forces: Any  # immersed.Forces on the shaped bodies (surface-stress integral)
@@ -205,7 +205,7 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
     forces = immersed.Forces(Fp, Fv, zero, Mp, Mv, jnp.zeros_like(Mp))
     new_mbd = mbd._replace(velocity=proj.velocity, qd=proj.qd)
     fluid = flow.FlowState(v, p, t0 + dtf)
-    info = CoupledInfo(new_mbd.t, torque, base_force, forces, jnp.max(jnp.stack(divs)), flow._max_abs(v))
+    info = CoupledInfo(new_mbd, torque, base_force, forces, jnp.max(jnp.stack(divs)), flow._max_abs(v))
     return CoupledState(new_mbd, fluid), info
 
 

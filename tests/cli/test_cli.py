@@ -68,3 +68,22 @@ def test_model_errors_reach_the_cli_without_traceback(tmp_path):
     # a zero link length makes the ellipse invalid inside the model builder
     r = _run("run", "three-link-vacuum", "--quiet", "--out", str(tmp_path), "--set", "a=0")
     assert r.returncode == 2 and "Traceback" not in r.stderr and "'a' must be positive" in r.stderr
+
+
+def test_fluid_validation_case_runs_quick(tmp_path):
+    out = tmp_path / "tg"
+    assert main(["run", "taylor-green-2d", "--quick", "--quiet", "--out", str(out)]) == 0
+    head = json.loads((out / "summary.json").read_text())["headline"]
+    assert head["order_space"] >= 1.9 and head["order_time"] >= 1.9  # issue 3 thresholds
+
+
+def test_three_link_in_fluid_quick_matches_the_published_angle_range(tmp_path):
+    """One period at a coarse resolution: the middle body's rotation already spans most of the
+    paper's range (Fig. 5a, about -0.8..0.2 rad) and the swimmer drifts toward +x, -y."""
+    out = tmp_path / "tl"
+    assert main(["run", "three-link", "--quick", "--quiet", "--out", str(out)]) == 0
+    head = json.loads((out / "summary.json").read_text())["headline"]
+    assert -0.9 < head["alpha_min"] < -0.5 and 0.05 < head["alpha_max"] < 0.3
+    assert head["mean_u"] > 0 and head["mean_v"] < 0
+    for p in ("angle.png", "trajectory.png", "vorticity.png", "timeseries.csv"):
+        assert (out / p).exists()

@@ -39,7 +39,7 @@ def register(case: Case) -> Case:
 
 
 def _load():
-    from finray.cases import three_link_vacuum  # noqa: F401
+    from finray.cases import fluid_benchmarks, three_link, three_link_vacuum  # noqa: F401
 
 
 def list_cases() -> list[Case]:

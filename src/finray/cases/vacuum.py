@@ -14,6 +14,7 @@ from finray.errors import CaseError
 from finray.io.output import timeseries_columns, write_csv, write_json
 from finray.mbd import Model, State, simulate
 from finray.mbd.integrate import Record
+from finray.mbd.kinematics import centre_of_mass, forward_kinematics
 
 __all__ = ["run_model", "records_table", "check_positive"]
 
@@ -25,18 +26,17 @@ def check_positive(params: dict, case: str, *names: str):
             raise CaseError(f"case {case!r}: parameter {n!r} must be positive, got {v!r}")
 
 
-def records_table(model: Model, recs: Record) -> tuple[list[str], np.ndarray]:
-    """Rows of ``timeseries.csv`` from simulation records."""
+def records_table(model: Model, st: State, com, torque) -> tuple[list[str], np.ndarray]:
+    """Rows of ``timeseries.csv`` from a stack of states, centres of mass and hinge torques."""
     d = model.dim
-    st = recs.state
     t = np.asarray(st.t)[:, None]
     pos = np.asarray(st.position)
     ori = np.asarray(st.orientation)
     vel = np.asarray(st.velocity)
-    com = np.asarray(recs.com)
+    com = np.asarray(com)
     hinges = list(model.order[1:])
     q = np.asarray(st.q)[:, hinges]
-    tau = np.asarray(recs.torque)[:, hinges]
+    tau = np.asarray(torque)[:, hinges]
     hq = np.empty((t.shape[0], 2 * len(hinges)))
     hq[:, 0::2], hq[:, 1::2] = q, tau
     if d == 2:
@@ -79,7 +79,7 @@ def run_model(model: Model, state: State, out_dir: Path, dt: float, n_steps: int
         sys.stderr.write("\n")
     wall = time.perf_counter() - wall0
     recs = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), first, *chunks)
-    names, rows = records_table(model, recs)
+    names, rows = records_table(model, recs.state, recs.com, recs.torque)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_csv(out_dir / "timeseries.csv", names, rows)
     return recs, wall
@@ -98,3 +98,8 @@ def summary(case: str, params: dict, headline: dict, wall: float) -> dict:
 
 def write_summary(out_dir: Path, data: dict):
     write_json(Path(out_dir) / "summary.json", data)
+
+
+def centres_of_mass(model: Model, states: State):
+    """Centre of mass of the bodies for each state of a stack."""
+    return np.asarray(jax.vmap(lambda s: centre_of_mass(model, forward_kinematics(model, s)))(states))

@@ -19,15 +19,23 @@ def _plt():
 
 
 def plot_reference_body(out_dir: Path, table: dict, title: str, length_unit: str = "a",
-                        time_unit: str = "T", period: float = 1.0) -> list[Path]:
-    """Rotation angle against time and the trajectory of the reference body and CoM."""
+                        time_unit: str = "T", period: float = 1.0, band=None,
+                        band_label: str = "published range") -> list[Path]:
+    """Rotation angle against time and the trajectory of the reference body and CoM.
+
+    ``band = (lo, hi)`` shades a published range of the angle (e.g. paper Fig. 5).
+    """
     plt = _plt()
     out_dir = Path(out_dir)
     t = np.asarray(table["t"]) / period
     paths = []
     if "angle" in table:
         fig, ax = plt.subplots(figsize=(7, 3.2))
-        ax.plot(t, table["angle"], color="C0")
+        if band is not None:
+            ax.axhspan(band[0], band[1], color="0.85", label=band_label)
+        ax.plot(t, table["angle"], color="C0", label="finray")
+        if band is not None:
+            ax.legend(fontsize=8, loc="lower right")
         ax.set_xlabel(f"t / {time_unit}")
         ax.set_ylabel("rotation angle of B0 (rad)")
         ax.set_title(title)
