@@ -1,5 +1,5 @@
 # Two set-up commands on a fresh machine (Python 3.11+ and make):
-#   make demo   - runs the default case and writes results/three-link-vacuum
+#   make demo   - runs the default case and writes results/three-link
 #   make test   - runs the test suite
 PYTHON ?= python3
 VENV   ?= .venv
@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/finray run three-link-vacuum --out results/three-link-vacuum
+	$(BIN)/finray run three-link --quick --out results/three-link
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

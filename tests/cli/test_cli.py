@@ -65,9 +65,12 @@ def test_bad_parameters_give_one_line_errors(setting, message, tmp_path):
 
 
 def test_model_errors_reach_the_cli_without_traceback(tmp_path):
-    # a zero link length makes the ellipse invalid inside the model builder
     r = _run("run", "three-link-vacuum", "--quiet", "--out", str(tmp_path), "--set", "a=0")
     assert r.returncode == 2 and "Traceback" not in r.stderr and "'a' must be positive" in r.stderr
+    # a non-finite gait amplitude is caught by the model builder, which names the hinge
+    r = _run("run", "three-link-vacuum", "--quiet", "--out", str(tmp_path), "--set", "amplitude=nan")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "hinge of body 'B1'" in r.stderr and "not finite" in r.stderr
 
 
 def test_fluid_validation_case_runs_quick(tmp_path):

@@ -130,3 +130,39 @@ def test_driver_runs_and_reports_chunks():
                                          chunk=25, callback=lambda c, i: calls.append(float(c.mbd.t)))
     assert len(hist) == 3 and len(calls) == 3
     assert abs(calls[-1] - 60 * 2 * math.pi / 500) < 1e-9
+
+
+def test_passive_spring_hinge_in_fluid_is_slowed_and_damped_by_added_mass():
+    """A free two-body swimmer with a torsional spring, released bent in still fluid.
+
+    In vacuum (same masses) it oscillates at the reduced-system frequency; in fluid the
+    added mass of the plates lowers the frequency and viscosity damps the motion.
+    """
+    from finray.mbd import Hinge, simulate
+
+    e = inertia.ellipse(1.0, 0.25, 1.0)
+    k = 0.5
+    model = build_model([Body("a", e), Body("b", e)], [-1, 0],
+                        [None, Hinge.at([0.55, 0.0], [0.55, 0.0], mode="passive", stiffness=k)], dim=2)
+    s0 = initial_state(model, q=[0.0, 0.3])
+    # vacuum period from the MBD alone
+    _, rec = simulate(model, s0, 0.01, n_outputs=2000, steps_per_output=1)
+    q = np.asarray(rec.state.q)[:, 1]
+    up = np.where((q[:-1] < 0) & (q[1:] >= 0))[0]
+    T_vac = float(np.mean(np.diff(up))) * 0.01
+    shapes = (geo.Ellipse(1.0, 0.25), geo.Ellipse(1.0, 0.25))
+    grid = _periodic_grid(128, 96, 1 / 16, (-3.45, -3.0))
+    prm = flow.params(grid, nu=0.01)
+    dt = 0.02
+    n = int(1.6 * T_vac / dt)
+    cs, hist = coupling.simulate_coupled(model, shapes, grid, prm, s0, dt, n, chunk=n)
+    qf = np.asarray(hist[0].state.q)[:, 1]
+    # in vacuum the angle is back near +0.3 after one period; in fluid it lags well behind
+    k_vac = int(round(T_vac / dt)) - 1
+    assert qf[k_vac] < 0.15, (qf[k_vac], T_vac)
+    assert np.abs(qf).max() <= 0.3 + 1e-6  # no energy gain
+    up_f = np.where((qf[:-1] < 0) & (qf[1:] >= 0))[0]
+    down_f = np.where((qf[:-1] > 0) & (qf[1:] <= 0))[0]
+    assert len(down_f) >= 1  # it does swing through zero: the spring acts through the fluid
+    if len(up_f):
+        assert up_f[0] * dt > 0.8 * T_vac
