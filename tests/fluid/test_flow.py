@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from finray.fluid import Grid, divergence, pressure_projection
+from finray.fluid import Grid, pressure_projection
 from finray.fluid import inflow as flow_inflow
 from finray.fluid import diagnostics, flow
 

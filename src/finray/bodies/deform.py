@@ -21,25 +21,18 @@ exact on the sheet. Amplitude and phase laws of the paper's cases are
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from finray.errors import ModelError
+from finray.pytrees import pytree_dataclass
 
 __all__ = ["RayPolynomial", "RayCosine", "FinRays"]
 
 
-def _pytree(cls=None, *, static=()):
-    def wrap(c):
-        c = dataclasses.dataclass(frozen=True)(c)
-        names = [f.name for f in dataclasses.fields(c)]
-        return jax.tree_util.register_dataclass(
-            c, data_fields=[n for n in names if n not in static], meta_fields=list(static))
-    return wrap if cls is None else wrap(cls)
+_pytree = pytree_dataclass
 
 
 @_pytree(static=("degrees",))

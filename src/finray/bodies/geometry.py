@@ -17,7 +17,6 @@ wedges and thin plates (cases 3-4).
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import jax
@@ -25,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from finray.errors import ModelError
+from finray.pytrees import pytree_dataclass
 
 __all__ = [
     "Shape", "Circle", "Ellipse", "Ellipsoid", "Box", "TaperedCapsule", "Polygon", "Extruded",
@@ -32,13 +32,7 @@ __all__ = [
 ]
 
 
-def _shape(cls=None, *, static=()):
-    def wrap(c):
-        c = dataclasses.dataclass(frozen=True)(c)
-        names = [f.name for f in dataclasses.fields(c)]
-        return jax.tree_util.register_dataclass(
-            c, data_fields=[n for n in names if n not in static], meta_fields=list(static))
-    return wrap if cls is None else wrap(cls)
+_shape = pytree_dataclass
 
 
 class Shape:

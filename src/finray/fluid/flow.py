@@ -37,7 +37,7 @@ import numpy as np
 from finray.fluid import immersed
 from finray.fluid.advection import SCHEMES, convective_flux
 from finray.fluid.diffusion import viscous_flux
-from finray.fluid.grid import FluidError, Grid, _take, cell_average, divergence, pad_component
+from finray.fluid.grid import FluidError, Grid, _take, divergence, pad_component
 from finray.fluid.poisson import pressure_projection
 
 __all__ = [

@@ -27,7 +27,6 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.scipy import fft as jfft
 
 from finray.fluid.grid import Grid, divergence, gradient
 

@@ -124,7 +124,7 @@ def hybrid_dynamics(model: Model, state: State, f_ext=None) -> Dynamics:
 def hybrid_dynamics_imposed(model: Model, state: State, qdd_presc, base_acc_presc, f_ext=None) -> Dynamics:
     """:func:`hybrid_dynamics` for a state whose prescribed entries are already imposed."""
     kin = forward_kinematics(model, state)
-    n, nv, r = model.n_bodies, model.nv, model.root
+    r = model.root
     fb = _body_wrenches(model, kin, f_ext)
     tau_free = hinge_torques_applied(model, state)
 

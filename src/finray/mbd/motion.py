@@ -20,6 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from finray.errors import ModelError
+from finray.pytrees import pytree_dataclass
 
 __all__ = [
     "MotionLaw",
@@ -41,16 +42,7 @@ __all__ = [
 ]
 
 
-def _pytree(cls=None, *, static: tuple[str, ...] = ()):
-    """Freeze a dataclass and register it as a pytree (``static`` fields are metadata)."""
-
-    def wrap(c):
-        c = dataclasses.dataclass(frozen=True)(c)
-        names = [f.name for f in dataclasses.fields(c)]
-        data = [n for n in names if n not in static]
-        return jax.tree_util.register_dataclass(c, data_fields=data, meta_fields=list(static))
-
-    return wrap if cls is None else wrap(cls)
+_pytree = pytree_dataclass
 
 
 class MotionLaw:
