@@ -180,13 +180,13 @@ def tree_solve(model: Model, X, S, inertia, bias, c, tau_free, known, B, c0, bas
     free = np.asarray(model.free_base_dofs, dtype=int)
     cons = np.asarray(model.constrained_base_dofs, dtype=int)
     if len(cons) == 0:  # fully free base: eq. 7 as it stands
-        xi = jnp.linalg.solve(M, -b)
+        xi = spatial.spd_solve(M, -b)
         reaction = jnp.zeros_like(b)
     else:
         xi = base_known
         if len(free):
             rhs = -b[free] - M[np.ix_(free, cons)] @ base_known[cons]
-            sol = jnp.linalg.solve(M[np.ix_(free, free)], rhs)
+            sol = spatial.spd_solve(M[np.ix_(free, free)], rhs)
             pos = {int(i): k for k, i in enumerate(free)}
             xi = jnp.stack([sol[pos[i]] if i in pos else base_known[i] for i in range(model.nv)])
         reaction = M @ xi + b

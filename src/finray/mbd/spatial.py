@@ -257,3 +257,32 @@ def mm(A, B):
 def congruence(X, I):
     """``X.T @ I @ X`` (an inertia carried across a joint)."""
     return mm(jnp.swapaxes(X, -1, -2), mm(I, X))
+
+
+def spd_solve(M, b):
+    """Solve ``M x = b`` for a small symmetric positive definite ``M`` (unrolled Cholesky).
+
+    Written with scalar operations so that it fuses and vectorises under ``vmap``
+    (a batched LAPACK call per 6x6 system is far slower on the CPU).
+    """
+    n = M.shape[-1]
+    L = [[None] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i + 1):
+            s = M[..., i, j]
+            for k in range(j):
+                s = s - L[i][k] * L[j][k]
+            L[i][j] = jnp.sqrt(s) if i == j else s / L[j][j]
+    y = [None] * n
+    for i in range(n):
+        s = b[..., i]
+        for k in range(i):
+            s = s - L[i][k] * y[k]
+        y[i] = s / L[i][i]
+    x = [None] * n
+    for i in reversed(range(n)):
+        s = y[i]
+        for k in range(i + 1, n):
+            s = s - L[k][i] * x[k]
+        x[i] = s / L[i][i]
+    return jnp.stack(x, axis=-1)
