@@ -4,7 +4,7 @@
   48, 387, Tables I and II (129 x 129 multigrid solution).
 * Circular cylinder, Re = 40, steady: drag coefficient 1.50-1.58 and recirculation length
   2.10-2.35 D (Dennis & Chang 1970, J. Fluid Mech. 42, 471; Fornberg 1980, J. Fluid Mech. 98, 819;
-  Wu & Shu 2009: 1.565 and 2.31 D), as collected in /work/shared/reference/cases.md.
+  Wu & Shu 2009: 1.565 and 2.31 D), as collected in the reference notes (cases.md).
 """
 
 from finray.fluid import validation
