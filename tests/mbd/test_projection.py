@@ -14,6 +14,14 @@ from finray.mbd.state import impose_prescribed
 from trees import random_tree
 
 
+def _spring_free_tree_and_state(rng, dim):
+    """A random tree with prescribed and passive hinges (springs and dampers off) and a state."""
+    model = random_tree(rng, dim, int(rng.integers(2, 9)), modes=("prescribed", "passive"), gravity=False)
+    model = model.replace(stiffness=model.stiffness * 0, damping=model.damping * 0)
+    s = initial_state(model, velocity=rng.normal(size=model.nv), qd=rng.normal(size=model.n_bodies))
+    return model, s
+
+
 def _random_spd(rng, nv, k):
     A = rng.normal(size=(nv, nv))
     return A @ A.T + k * np.eye(nv)
@@ -24,9 +32,7 @@ def test_admissible_momentum_is_returned_unchanged(dim):
     """If h_j = I_j v_j for an admissible motion and I^W = I, the projection returns it."""
     rng = np.random.default_rng(40 + dim)
     for _ in range(3):
-        model = random_tree(rng, dim, int(rng.integers(2, 9)), modes=("prescribed", "passive"), gravity=False)
-        model = model.replace(stiffness=model.stiffness * 0, damping=model.damping * 0)
-        s = initial_state(model, velocity=rng.normal(size=model.nv), qd=rng.normal(size=model.n_bodies))
+        model, s = _spring_free_tree_and_state(rng, dim)
         kin = forward_kinematics(model, s)
         h = jax.vmap(lambda I, v: I @ v)(model.inertia, kin.v)
         out = momentum_projection(model, s, model.inertia, h, dt=1e-3)
@@ -40,9 +46,7 @@ def test_projection_minimises_the_weighted_residual(dim):
     """Random grid inertias and momenta: compare with the dense normal equations."""
     rng = np.random.default_rng(90 + dim)
     for _ in range(3):
-        model = random_tree(rng, dim, int(rng.integers(2, 9)), modes=("prescribed", "passive"), gravity=False)
-        model = model.replace(stiffness=model.stiffness * 0, damping=model.damping * 0)
-        s = initial_state(model, velocity=rng.normal(size=model.nv), qd=rng.normal(size=model.n_bodies))
+        model, s = _spring_free_tree_and_state(rng, dim)
         s = impose_prescribed(model, s)[0]
         n, nv = model.n_bodies, model.nv
         IW = jnp.asarray(np.stack([_random_spd(rng, nv, 0.5) for _ in range(n)]))

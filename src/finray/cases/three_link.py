@@ -76,6 +76,7 @@ def run(out_dir: Path, params: dict, progress: bool = True) -> dict:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     infos = []
+    chunk = 50
     wall0 = time.perf_counter()
 
     def report(cs, info):
@@ -84,11 +85,11 @@ def run(out_dir: Path, params: dict, progress: bool = True) -> dict:
             el = time.perf_counter() - wall0
             frac = float(cs.mbd.t) / (n_steps * dt)
             sys.stderr.write(f"\r  three-link t = {float(cs.mbd.t):7.3f} / {n_steps * dt:.3f} ({100 * frac:5.1f}%)  "
-                             f"{len(infos) * 50 / el:6.1f} steps/s  ETA {el / max(frac, 1e-9) * (1 - frac):6.0f} s  "
+                             f"{len(infos) * chunk / el:6.1f} steps/s  ETA {el / max(frac, 1e-9) * (1 - frac):6.0f} s  "
                              f"U = {float(cs.mbd.velocity[1]):+.3f}")
             sys.stderr.flush()
 
-    cs, _ = coupling.simulate_coupled(model, shapes, grid, prm, initial_state(model), dt, n_steps, chunk=50,
+    cs, _ = coupling.simulate_coupled(model, shapes, grid, prm, initial_state(model), dt, n_steps, chunk=chunk,
                                       callback=report)
     if progress:
         sys.stderr.write("\n")

@@ -1,6 +1,6 @@
 """Forward recursions of poses and velocities (eqs. 9-12) and system-level sums.
 
-``hinge_transform`` gives ``^j X_{a(j)}`` (the adjoint map of eq. 3) and the pose
+``local_transforms`` gives ``^j X_{a(j)}`` (the adjoint map of eq. 3) and the pose
 of each body in its parent; ``forward_kinematics`` runs from the reference body to
 the terminal bodies: poses ``^eT_j = ^eT_a ^aT_j`` (eq. 12) and body twists
 ``v_j = ^jX_a v_a + S_j qd_j`` (eq. 11). ``momentum`` and ``centre_of_mass`` sum
@@ -20,8 +20,6 @@ from finray.mbd.state import State, base_pose, base_rotation
 
 __all__ = [
     "Kinematics",
-    "hinge_transform",
-    "hinge_subspace",
     "hinge_subspaces",
     "local_transforms",
     "forward_kinematics",
@@ -39,17 +37,6 @@ class Kinematics(NamedTuple):
     poses: Any  # (N, d+1, d+1) world pose of every body frame
     X: Any  # (N, n, n) motion transform parent -> body (identity for the root)
     v: Any  # (N, n) spatial velocity of every body, body axes
-
-
-def hinge_subspace(model: Model, j: int):
-    """Hinge axis ``S_j`` in body-``j`` coordinates (the unit vector A of eq. 6)."""
-    return spatial.motion_transform(model.child_pose[j]) @ spatial.hinge_axis(model.dim)
-
-
-def hinge_transform(model: Model, j: int, theta):
-    """Pose ``^{a(j)}T_j(theta)`` (eq. 2) and motion transform ``^jX_{a(j)}`` (eq. 3)."""
-    T = model.parent_pose[j] @ spatial.hinge_pose(theta, model.dim) @ model.child_pose[j]
-    return T, spatial.motion_transform(T)
 
 
 def base_velocity_map(model: Model, R):

@@ -43,7 +43,6 @@ from finray.mbd.motion import (
     Constant,
     ConstantTorque,
     MotionLaw,
-    Scaled,
     TorqueLaw,
     check_finite_law,
 )
@@ -506,8 +505,3 @@ class ModelBuilder:
             gravity=self.gravity, fluid_density=self.fluid_density, **kw,
         )
 
-
-def negated_law(law) -> MotionLaw:
-    if isinstance(law, Scaled):
-        return Scaled(law.law, -law.factor)
-    return Scaled(law, -1.0)
