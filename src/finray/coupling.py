@@ -259,7 +259,7 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
     frame = frame0 + dt * jnp.asarray(prm.frame_velocity, frame0.dtype)
     kin = forward_kinematics(model, mbd)
     poses = grid_poses(model, kin.poses, frame)
-    bw = window_masks(grid, plan, shapes, poses, mbd.t)
+    bw = window_masks(grid, plan, shapes, poses, mbd.t, shift=config.mask_shift)
     un, bw = window_union(grid, plan, bw)
     weights = face_weights(grid, plan, bw, prm.rho)
     IW = grid_inertia(model, shaped, grid, weights, poses)
@@ -378,11 +378,13 @@ def _min_thickness(shape) -> float | None:
 
 
 def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, min_cells: float = 2.0,
-                     frame=None, windows: win.WindowPlan | None = None):
+                     frame=None, windows: win.WindowPlan | None = None, mask_shift: float = 0.0):
     """Host-side checks before a coupled run; raises :class:`ModelError` naming what is wrong.
 
     ``frame``: the frame displacement ``X_f`` (bodies are checked at their grid poses);
-    ``windows``: the window plan of the run (each body must fit in its window).
+    ``windows``: the window plan of the run (each body must fit in its window);
+    ``mask_shift`` (cells, ``StepConfig.mask_shift``): the mask is thinner by twice that, so a
+    body must be ``min_cells + 2 mask_shift`` cells thick.
     """
     from finray.fluid.immersed import validate_bodies
 
@@ -396,14 +398,16 @@ def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, m
         if s is None:
             continue
         th = _min_thickness(s)
-        if th is not None and th < min_cells * grid.h:
+        need = min_cells + 2.0 * mask_shift
+        if th is not None and th < need * grid.h:
+            shifted = f" with mask_shift = {mask_shift:g}" if mask_shift else ""
             raise ModelError(
                 f"body {model.names[j]!r} is {th / grid.h:.2f} cells thick (thickness {th:g}, h = {grid.h:g}); "
-                f"the grid can represent at least {min_cells:g} cells: refine the grid or thicken the body")
+                f"the grid can represent at least {need:g} cells{shifted}: refine the grid or thicken the body")
     density_ratios(model)
     kin = forward_kinematics(model, impose_prescribed(model, state)[0])
     poses = kin.poses if frame is None else grid_poses(model, kin.poses, frame)
-    chi = body_masks(grid, shapes, poses, state.t)
+    chi = body_masks(grid, shapes, poses, state.t, shift=mask_shift)
     shaped = [j for j, s in enumerate(shapes) if s is not None]
     d = grid.ndim
     vel = tuple(jnp.zeros((len(shaped),) + grid.face_shape(a), grid.dtype) for a in range(d))
@@ -417,7 +421,7 @@ def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, m
             if n:
                 raise ModelError(f"bodies {model.names[ja]!r} and {model.names[jb]!r} overlap in {n} cells at the start")
     plan = windows if windows is not None else win.plan_windows(grid, shapes, names=model.names)
-    edge = np.asarray(window_masks(grid, plan, shapes, poses, state.t).edge)
+    edge = np.asarray(window_masks(grid, plan, shapes, poses, state.t, shift=mask_shift).edge)
     for k in range(len(shaped)):
         if edge[k] > 0:
             raise ModelError(_window_message(model, grid, plan, shaped, k, "at the start"))
@@ -476,7 +480,7 @@ def simulate_coupled(model: Model, shapes: Sequence, grid: Grid, prm: flow.FlowP
         state, fluid = start.mbd, start.fluid
     frame0 = np.zeros(d) if start is None or start.frame is None else np.asarray(start.frame, dtype=float)
     plan = windows if windows is not None else win.plan_windows(grid, shapes, lift=config.lift, names=model.names)
-    validate_swimmer(model, shapes, grid, state, frame=frame0, windows=plan)
+    validate_swimmer(model, shapes, grid, state, frame=frame0, windows=plan, mask_shift=config.mask_shift)
     if not (np.isfinite(dt) and dt > 0):
         raise ModelError(f"time step must be positive, got {dt}")
     dt_adv, dt_visc = (float(x) for x in flow._dt_limits(

@@ -418,14 +418,14 @@ class FluidEnergy(NamedTuple):
     total_kinetic: object
 
 
-def fluid_energy(model: Model, shapes: Sequence, grid, cs, prm) -> FluidEnergy:
+def fluid_energy(model: Model, shapes: Sequence, grid, cs, prm, mask_shift: float = 0.0) -> FluidEnergy:
     """:class:`FluidEnergy` of a :class:`~finray.coupling.CoupledState` (jit-able).
 
     The union mask is rebuilt at the tree's configuration (grid coordinates: the lab poses
     minus the frame displacement when the grid moves). Budget (periodic box or closed box
     with resting walls; open boundaries carry energy fluxes that are not counted):
     ``-P_h = dE_fluid/dt + eps`` (Batchelor 1967, eq. 3.4.5, with the body surface as the
-    moving boundary that does the work).
+    moving boundary that does the work). ``mask_shift``: the run's ``StepConfig.mask_shift``.
     """
     from finray.bodies.raster import body_masks, union_of
     from finray.fluid import diagnostics
@@ -436,7 +436,7 @@ def fluid_energy(model: Model, shapes: Sequence, grid, cs, prm) -> FluidEnergy:
     frame = getattr(cs, "frame", None)
     if frame is not None:
         poses = poses.at[:, :d, d].add(-jnp.asarray(frame, poses.dtype))
-    un = union_of(grid, body_masks(grid, shapes, poses, cs.mbd.t))
+    un = union_of(grid, body_masks(grid, shapes, poses, cs.mbd.t, shift=mask_shift))
     u = cs.fluid.u
     return FluidEnergy(prm.rho * diagnostics.kinetic_energy(u, grid, un.chi_face),
                        prm.rho * diagnostics.viscous_dissipation(u, grid, prm.nu, un.chi),

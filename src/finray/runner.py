@@ -204,7 +204,7 @@ def snapshot_fields(setup: CoupledSetup, cs) -> dict[str, np.ndarray]:
     frame = getattr(cs, "frame", None)
     if frame is not None:  # masks on a grid that moved with the frame
         poses = coupling.grid_poses(setup.model, poses, frame)
-    chi = body_masks(grid, setup.shapes, poses, cs.mbd.t)
+    chi = body_masks(grid, setup.shapes, poses, cs.mbd.t, shift=setup.config.mask_shift)
     f32 = np.float32
     return {"velocity": np.stack(uc, axis=-1).astype(f32), "pressure": np.asarray(cs.fluid.p).astype(f32),
             "vorticity": (w if d == 2 else np.moveaxis(w, 0, -1)).astype(f32),

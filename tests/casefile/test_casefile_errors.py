@@ -59,6 +59,7 @@ def test_minimal_case_is_valid():
     ({"time.periods": float("nan")}, "time.periods = nan: expected a finite number"),
     ({"domain.precision": "float16"}, "domain.precision = 'float16': expected one of 'float32' or 'float64'"),
     ({"units": "metric"}, "units = 'metric': expected one of 'SI' or 'case'"),
+    ({"solver.mask_shift": 2.0}, "solver.mask_shift = 2.0: expected"),
     ({"bodies[1].hinge.mode": "prescribd"}, "(did you mean 'prescribed'?)"),
     ({"base.x": "fixd"}, "base.x = 'fixd': expected one of 'free', 'prescribed' or 'fixed'"),
     ({"domain.boundaries.x": ["noslip", "outflw"]}, "domain.boundaries.x[1] = 'outflw': expected one of"),

@@ -105,6 +105,11 @@ def test_bad_coupled_input_gives_clear_errors():
     thin = tuple(geo.Ellipse(1.0, 0.05) for _ in range(3))  # 1.2 cells at h = 1/24
     with pytest.raises(ModelError, match=r"body 'B0' is 1\.20 cells thick"):
         coupling.simulate_coupled(model, thin, grid, prm, s, 0.01, 1)
+    # 2.4 cells thick is enough, but not once the mask is moved 0.5 cells inward on each side
+    ok = tuple(geo.Ellipse(1.0, 0.1) for _ in range(3))
+    coupling.validate_swimmer(model, ok, grid, s)
+    with pytest.raises(ModelError, match=r"2\.40 cells thick .* at least 3 cells with mask_shift = 0\.5"):
+        coupling.validate_swimmer(model, ok, grid, s, mask_shift=0.5)
     with pytest.raises(ModelError, match="got 2 shapes for 3 bodies"):
         coupling.simulate_coupled(model, thin[:2], grid, prm, s, 0.01, 1)
     # two sibling fins hinged at the same place: not neighbours, they overlap

@@ -51,11 +51,13 @@ def _sdf(shape, q, t):
         return shape.sdf(q)
 
 
-def body_masks(grid: Grid, shapes: Sequence, poses, t, width: float = 1.0):
-    """Masks (nb, *cells) of the shaped bodies (``shapes[j] is None``: not seen by the fluid)."""
+def body_masks(grid: Grid, shapes: Sequence, poses, t, width: float = 1.0, shift: float = 0.0):
+    """Masks (nb, *cells) of the shaped bodies (``shapes[j] is None``: not seen by the fluid);
+    ``shift``: the transition moved inward by that many cells."""
     d = grid.ndim
     xc = grid.cell_centers()
-    return jnp.stack([immersed.mask_from_sdf(_sdf(s, _to_body(xc, poses[j], d), t), grid.h, width, grid.dtype)
+    return jnp.stack([immersed.mask_from_sdf(_sdf(s, _to_body(xc, poses[j], d), t), grid.h, width, grid.dtype,
+                                             shift=shift)
                       for j, s in enumerate(shapes) if s is not None])
 
 
@@ -173,14 +175,16 @@ def _regroup(parts, groups, nb):
     return out[np.argsort(order)]
 
 
-def window_masks(grid: Grid, plan: win.WindowPlan, shapes: Sequence, poses, t, width: float = 1.0) -> BodyWindows:
+def window_masks(grid: Grid, plan: win.WindowPlan, shapes: Sequence, poses, t, width: float = 1.0,
+                 shift: float = 0.0) -> BodyWindows:
     """Masks, face masks and deformation velocities of the shaped bodies in their windows.
 
     ``poses`` (N, d+1, d+1) of all bodies in *grid* coordinates (lab pose minus the frame
     displacement); the mask is the smoothed Heaviside of the signed distance at the window's
     cell centres (:func:`finray.fluid.immersed.mask_from_sdf`), the face mask the average of
-    the two cells either side (the full-grid :func:`union_of` rule). Bodies whose shapes have
-    the same structure are evaluated together (``vmap``).
+    the two cells either side (the full-grid :func:`union_of` rule); ``shift`` moves the mask's
+    transition inward by that many cells. Bodies whose shapes have the same structure are
+    evaluated together (``vmap``).
     """
     d = grid.ndim
     shaped = [j for j, s in enumerate(shapes) if s is not None]
@@ -200,7 +204,8 @@ def window_masks(grid: Grid, plan: win.WindowPlan, shapes: Sequence, poses, t, w
 
         def mask(leaves, T, *x, tree=tree):
             shape = tree.unflatten(leaves)
-            return immersed.mask_from_sdf(_sdf(shape, _to_body(x, T, d), t), grid.h, width, grid.dtype)
+            return immersed.mask_from_sdf(_sdf(shape, _to_body(x, T, d), t), grid.h, width, grid.dtype,
+                                          shift=shift)
 
         chis.append(jax.vmap(mask)(stacked, Tg, *[x[idx] for x in xc]))
         if not deforming:

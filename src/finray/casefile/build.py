@@ -252,7 +252,8 @@ def build_setup(spec: S.CaseSpec) -> CoupledSetup:
     dt, n_steps = n_steps_and_dt(spec.time)
     if n_steps < 1:
         raise CaseError(f"time: the run is {n_steps} steps long; expected at least one step of dt = {dt:.6g}")
-    config = flow.StepConfig(advection=spec.solver.advection, time_scheme=spec.solver.time_scheme)
+    config = flow.StepConfig(advection=spec.solver.advection, time_scheme=spec.solver.time_scheme,
+                             mask_shift=spec.solver.mask_shift)
     follow = None if spec.domain.follow is None else tuple(spec.domain.follow)
     params = spec.model_dump(mode="json", exclude_none=True)
     params.pop("quick", None)

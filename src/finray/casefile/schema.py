@@ -503,6 +503,9 @@ class TimeSpec(Section):
 class SolverSpec(Section):
     advection: Literal["quick", "central", "upwind"] = "quick"
     time_scheme: Literal["rk2", "rk3"] = "rk2"
+    mask_shift: float = Field(0.0, ge=0.0, le=1.5, description=(
+        "cells by which the bodies' mask transition moves inward (0: the mask's 1/2 level on the "
+        "surface; about 1 offsets the extra thickness the penalised band adds, docs/coupling.md)"))
 
 
 class OutputSpec(Section):

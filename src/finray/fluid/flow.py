@@ -78,13 +78,16 @@ class StepConfig:
     fluid-side lift distances (cells) of the surface pressure and viscous stress (a pair is
     continued to three points, ``immersed.lift_points``), iterative refinements of each projection
     (``None``: 1 in float32, which keeps |div u| <= 1e-5 on grids up to ~128^2 at |u| ~ 1, and 0
-    in float64)."""
+    in float64); ``mask_shift``: cells by which the coupled bodies' mask transition is moved
+inward (:func:`finray.fluid.immersed.mask_from_sdf`, 0 to 1.5; 0 puts the mask's 1/2 level on
+the surface)."""
 
     advection: str = "quick"
     time_scheme: str = "rk2"
     lam: float = math.inf
     lift: tuple = (2.0, 3.0)
     refine: int | None = None
+    mask_shift: float = 0.0
 
     def __post_init__(self):
         if self.advection not in SCHEMES:
@@ -93,6 +96,8 @@ class StepConfig:
             raise FluidError(f"unknown time scheme {self.time_scheme!r}; valid: {', '.join(_TABLEAUX)}")
         if not self.lam > 0:
             raise FluidError(f"penalisation factor lam must be positive (inf allowed), got {self.lam}")
+        if not 0.0 <= self.mask_shift <= 1.5:
+            raise FluidError(f"mask_shift must be between 0 and 1.5 cells, got {self.mask_shift}")
 
 
 class StepInfo(NamedTuple):
