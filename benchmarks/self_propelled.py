@@ -1,7 +1,8 @@
 """Self-propelled 2D swimmers at two or more resolutions: stability and mean-speed change.
 
 ``--case three-link`` (default): the ``three-link`` case (paper case 1, Re = 200, density
-ratio 1) on its quick domain (10a x 8a) at ``--resolutions`` cells per link length a (24, 32);
+ratio 1, dt = T/500) on a 12a x 10a domain following the swimmer at ``--resolutions`` cells
+per a (24, 32);
 prints the rotation range of the middle body, the mean velocity over the last period and the
 relative change of the mean speed between the coarsest and the finest resolution.
 
@@ -34,7 +35,12 @@ from finray.cases import get_case
 def _overrides(case: str, n: int, periods: float, extra: dict) -> tuple[dict, bool]:
     """(overrides, quick) of one run at resolution ``n``."""
     if case == "three-link":
-        return {"cells_per_a": n, "periods": periods, **extra}, True
+        # a 12a x 10a domain following the swimmer (it drifts out of the quick 10a x 8a box in
+        # about 5 periods): still water enters ahead of it (+x), leaves behind; slip sides
+        return {"domain.cells_per_length": n, "time.periods": periods, "domain.size": [12.0, 10.0],
+                "domain.reference_at": [6.0, 5.0], "domain.follow": [True, True],
+                "domain.boundaries": {"x": ["outflow", {"kind": "inflow", "velocity": [0.0, 0.0]}], "y": "slip"},
+                **extra}, True
     return {"domain.size": [0.32, 0.16], "domain.reference_at": [0.08, 0.08], "domain.cells_per_length": n,
             "time.periods": periods, "time.steps_per_period": int(round(300 * n / 104)), **extra}, False
 
