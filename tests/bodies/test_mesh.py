@@ -220,3 +220,25 @@ def test_case_file_mesh_body(tmp_path, monkeypatch):
     two_d = CASE.replace("dim = 3", "dim = 2")
     with pytest.raises(CaseError, match=r"bodies\[0\]\.shape\.type = 'mesh': a 3D shape in a 2D case"):
         load_case(two_d.replace("FILE", "ball.stl"))
+
+
+def test_relative_mesh_file_is_taken_from_the_case_files_folder(tmp_path, monkeypatch):
+    """A case file in another folder names its mesh relative to itself; the resolved case
+    (the run folder's case.toml) names the same file, so a resume from elsewhere finds it."""
+    from finray.casefile import build_setup, dump_case, load_case
+
+    folder = tmp_path / "case"
+    folder.mkdir()
+    trimesh.creation.icosphere(subdivisions=2, radius=1.0).export(folder / "ball.stl")
+    (folder / "ball.toml").write_text(CASE.replace("FILE", "ball.stl"))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    spec = load_case(folder / "ball.toml")
+    assert spec.bodies[0].shape.file == str((folder / "ball.stl").resolve())
+    assert isinstance(build_setup(spec).shapes[0].shape, M.MeshShape)
+    assert load_case(dump_case(spec)) == spec  # the run folder's copy names the same file
+    # the same for a mesh named by --set
+    trimesh.creation.icosphere(subdivisions=1, radius=1.0).export(folder / "coarse.stl")
+    spec2 = load_case(folder / "ball.toml", overrides={"bodies[0].shape.file": "coarse.stl"})
+    assert spec2.bodies[0].shape.file == str((folder / "coarse.stl").resolve())

@@ -42,7 +42,8 @@ def _ray_law(spec):
 
 
 def _mesh(s, where: str):
-    """The checked trimesh of a mesh spec (``file`` relative to the current directory)."""
+    """The checked trimesh of a mesh spec (``file`` as resolved by ``load_case``: relative to the
+    case file's folder when found there, else to the current directory)."""
     from finray.bodies import mesh
 
     try:

@@ -128,9 +128,14 @@ def _validate(raw: dict, label: str, note: str = "") -> CaseSpec:
 
 def load_case(source: str | Path, overrides: Mapping[str, Any] | None = None, quick: bool = False,
               label: str | None = None) -> CaseSpec:
-    """Read, override and validate a case file (see module docstring)."""
+    """Read, override and validate a case file (see module docstring).
+
+    A relative mesh ``file`` is taken from the case file's folder when it is there, else from
+    the current directory; the spec holds the path it found (the run folder's ``case.toml``
+    then names the same file)."""
     raw, label = read_case(source, label)
-    spec = _validate(raw, label)
+    folder = Path(source).parent if isinstance(source, Path) or "\n" not in str(source) else None
+    spec = _validate(_resolve_mesh_files(raw, folder), label)
     note = ""
     try:
         if quick and spec.quick:
@@ -142,8 +147,23 @@ def load_case(source: str | Path, overrides: Mapping[str, Any] | None = None, qu
     except CaseError as exc:
         raise CaseError(f"{label}: {exc}") from None
     if note:
-        spec = _validate(raw, label, note)
+        spec = _validate(_resolve_mesh_files(raw, folder), label, note)
     return spec
+
+
+def _resolve_mesh_files(raw, folder: Path | None):
+    """A copy of ``raw`` whose relative mesh ``file`` entries found in ``folder`` name that file."""
+    if isinstance(raw, list):
+        return [_resolve_mesh_files(v, folder) for v in raw]
+    if not isinstance(raw, dict):
+        return raw
+    out = {k: _resolve_mesh_files(v, folder) for k, v in raw.items()}
+    f = out.get("file")
+    if folder is not None and out.get("type") == "mesh" and isinstance(f, str) and not Path(f).is_absolute():
+        candidate = folder / f
+        if candidate.is_file():
+            out["file"] = str(candidate.resolve())
+    return out
 
 
 def dump_case(spec: CaseSpec, header: str | None = None, keep_quick: bool = False) -> str:

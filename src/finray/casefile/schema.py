@@ -238,11 +238,12 @@ class UnionShape(_Shape):
 
 class MeshShape(_Shape):
     """A closed triangle mesh read from ``file`` (STL, OBJ, PLY, ...; a relative path is taken
-    from the current directory), scaled by ``scale``; its signed distance is sampled with
+    from the case file's folder when the file is there, else from the current directory),
+    scaled by ``scale``; its signed distance is sampled with
     ``resolution`` spacings along the longest side of its bounds (3D only)."""
 
     type: Literal["mesh"]
-    file: str = Field(min_length=1, description="mesh file; relative paths from the current directory")
+    file: str = Field(min_length=1, description="mesh file; a relative path from the case file's folder, else the current directory")
     scale: PositiveFloat = 1.0
     resolution: int = Field(64, ge=8, le=256, description="distance samples along the longest side")
 
