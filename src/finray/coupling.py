@@ -37,8 +37,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from finray.bodies import window as win
-from finray.bodies.raster import (body_masks, window_arms, window_divergence_target, window_masks,
-                                  window_solid_velocity, window_surface_forces, window_union)
+from finray.bodies.raster import (body_masks, divergence_target, owner_velocity, union_of, window_arms,
+                                  window_divergence_target, window_masks, window_solid_velocity,
+                                  window_surface_forces, window_union)
 from finray.fluid import flow, immersed
 from finray.fluid.grid import Grid
 from finray.fluid.poisson import pressure_projection
@@ -50,7 +51,8 @@ from finray.mbd.projection import momentum_projection
 from finray.mbd.state import State, impose_prescribed
 
 __all__ = ["CoupledState", "CoupledInfo", "advance_configuration", "face_weights", "grid_inertia", "grid_momentum",
-           "coupled_step", "run_coupled", "density_ratios", "validate_swimmer", "simulate_coupled"]
+           "coupled_step", "run_coupled", "density_ratios", "validate_swimmer", "simulate_coupled", "fill_masks",
+           "moves_freely"]
 
 
 class _CoupledFields(NamedTuple):
@@ -438,6 +440,41 @@ def _window_message(model: Model, grid: Grid, plan: win.WindowPlan, shaped, k: i
             f"{when}: its mask is nonzero on the window's edge; {why}")
 
 
+def moves_freely(model: Model, state: State) -> bool:
+    """True when a free degree of freedom of the tree (a free base DoF, a passive or
+    torque-driven hinge) starts with a nonzero velocity: the case of :func:`fill_masks`.
+    Prescribed velocities need no filling (the projection imposes them)."""
+    v = np.asarray(state.velocity)[list(model.free_base_dofs)]
+    q = np.asarray(state.qd)[list(model.free_hinges)]
+    return bool(np.any(v != 0) or np.any(q != 0))
+
+
+def fill_masks(model: Model, shapes: Sequence, grid: Grid, state: State, fluid: flow.FlowState | None = None,
+               frame=None, mask_shift: float = 0.0) -> flow.FlowState:
+    """The fluid with its masks set in motion with the tree, then projected:
+    ``u <- P(u + chi_face (u_s - u))``, ``P`` the projection onto ``div u = chi div u_s``.
+
+    In the one-field scheme a body's velocity *is* the fluid momentum in its mask (the
+    projection of step 3 reads it from there), so a tree given initial velocities in fluid at
+    rest would stop dead at the first step. Filling the masks and projecting is the impulsive
+    start of a body released with a velocity: the projection keeps the total momentum and
+    shares the body's with the fluid it sets in motion, so that a free body continues with
+    ``m U_0 / (m + m_a)`` (half of ``U_0`` for a neutrally buoyant circle, whose added mass is
+    its own mass). ``frame``: the frame displacement ``X_f`` (bodies at their grid poses)."""
+    from finray.mbd.kinematics import world_twists
+
+    fluid = fluid if fluid is not None else flow.initial_state(grid)
+    s = impose_prescribed(model, state)[0]
+    kin = forward_kinematics(model, s)
+    poses = kin.poses if frame is None else grid_poses(model, kin.poses, frame)
+    un = union_of(grid, body_masks(grid, shapes, poses, s.t, shift=mask_shift))
+    us, _ = owner_velocity(grid, shapes, un, poses, world_twists(model, kin), s.t)
+    u = tuple((x + c * (v - x)).astype(x.dtype) for x, c, v in zip(fluid.u, un.chi_face, us))
+    target = divergence_target(grid, un._replace(us_face=us), sum(x is not None for x in shapes))
+    u = flow.set_boundary_faces(u, grid, s.t)
+    return fluid._replace(u=pressure_projection(u, grid, target.astype(grid.dtype))[0])
+
+
 def _follow_axes(follow, d: int):
     if follow is None or follow is False:
         return None
@@ -457,7 +494,9 @@ def simulate_coupled(model: Model, shapes: Sequence, grid: Grid, prm: flow.FlowP
     """Host loop: validate, run chunks of ``lax.scan`` steps, stop on the first non-finite step.
 
     ``callback(cs, info)`` runs after each chunk (outputs, progress). ``start``: a complete
-    coupled state to continue from (a checkpoint); it replaces ``state`` and ``fluid``.
+    coupled state to continue from (a checkpoint); it replaces ``state`` and ``fluid``. Without
+    ``fluid`` the fluid starts at rest, except in the masks of a tree whose free degrees of
+    freedom are given initial velocities (:func:`moves_freely`, :func:`fill_masks`).
     ``follow_state``: a dict holding the follow filter (its centre-of-mass history, reference
     position and current frame velocity, JSON-able); it is updated in place after each chunk,
     and a filled one continues the filter, so that a run resumed from a checkpoint with the
@@ -491,6 +530,9 @@ def simulate_coupled(model: Model, shapes: Sequence, grid: Grid, prm: flow.FlowP
     if follow_time is not None and not (np.isfinite(follow_time) and follow_time > 0):
         raise ModelError(f"follow_time must be positive, got {follow_time}")
     ratios = density_ratios(model)
+    if start is None and fluid is None and moves_freely(model, state):
+        # a tree released with velocities: its masks start moving with it (see fill_masks)
+        fluid = fill_masks(model, shapes, grid, state, frame=frame0, mask_shift=config.mask_shift)
     cs = start if start is not None else CoupledState(state, fluid if fluid is not None else flow.initial_state(grid))
     if cs.frame is None:
         cs = cs._replace(frame=jnp.asarray(frame0))

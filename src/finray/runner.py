@@ -186,8 +186,16 @@ class _TimeSeries:
 
 
 def initial_coupled_state(setup: CoupledSetup) -> coupling.CoupledState:
-    """The coupled state a fresh run starts from; its tree structure is the checkpoints' template."""
-    return coupling.CoupledState(setup.state, flow.initial_state(setup.grid))
+    """The coupled state a fresh run starts from; its tree structure is the checkpoints' template.
+
+    The fluid is at rest, except in the masks of a tree whose free degrees of freedom are given
+    initial velocities (:func:`finray.coupling.fill_masks`)."""
+    s = setup.state
+    if coupling.moves_freely(setup.model, s):
+        fluid = coupling.fill_masks(setup.model, setup.shapes, setup.grid, s, mask_shift=setup.config.mask_shift)
+    else:
+        fluid = flow.initial_state(setup.grid)
+    return coupling.CoupledState(s, fluid)
 
 
 def snapshot_fields(setup: CoupledSetup, cs) -> dict[str, np.ndarray]:

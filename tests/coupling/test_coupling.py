@@ -171,3 +171,34 @@ def test_passive_spring_hinge_in_fluid_is_slowed_and_damped_by_added_mass():
     assert len(down_f) >= 1  # it does swing through zero: the spring acts through the fluid
     if len(up_f):
         assert up_f[0] * dt > 0.8 * T_vac
+
+
+def _released_disk_first_step(n, L=8.0):
+    """A neutrally buoyant disk (D = 1) given U_0 = 1 along x in fluid at rest, periodic L x L
+    box, nu = 1e-4: its velocity after one step of 0.02 h, and the total momentum before/after."""
+    model = build_model([Body("c", inertia.ellipse(1.0, 1.0, 1.0))], [-1], [None], dim=2, fluid_density=1.0)
+    grid = _periodic_grid(int(L * n), int(L * n), 1 / n, (-L / 2, -L / 2))
+    s = initial_state(model)
+    s = s._replace(velocity=s.velocity.at[1].set(1.0))
+    shapes = (geo.Circle(0.5),)
+    filled = coupling.fill_masks(model, shapes, grid, s)
+    p0 = float(jnp.sum(filled.u[0])) * grid.h ** 2
+    cs, hist = coupling.simulate_coupled(model, shapes, grid, flow.params(grid, nu=1e-4), s, 0.02 / n, 1, chunk=1)
+    return float(hist[0].state.velocity[0, 1]), p0, float(jnp.sum(cs.fluid.u[0])) * grid.h ** 2
+
+
+def test_body_released_with_a_velocity_shares_its_momentum_with_its_added_mass():
+    """Issue 4, a body released with a velocity: the impulsive start gives (m + C_a m_f) U(0+) = m U_0
+    (Lamb 1932, art. 68; C_a = 1 for a circle, Newman 1977 sec. 4.13), U(0+) = U_0 / 2 at density
+    ratio 1. The periodic box (area fraction phi = pi/256) raises C_a to about (1 + phi)/(1 - phi),
+    so U(0+) = 0.494. Measured: 0.437, 0.470, 0.487 at D/8, 16, 32 (first order, the penalised
+    body acting thicker). Tolerances: within 7% at D/16 and half the D/8 error; the total momentum
+    (body plus fluid, one field) is the released body's and is kept to round-off."""
+    phi = math.pi / 4 / 64
+    ref = 1.0 / (1.0 + (1 + phi) / (1 - phi))
+    u8, _, _ = _released_disk_first_step(8)
+    u16, p0, p1 = _released_disk_first_step(16)
+    assert abs(u16 / ref - 1) < 0.07, (u16, ref)
+    assert abs(u16 - ref) < 0.6 * abs(u8 - ref), (u8, u16, ref)
+    assert abs(p0 / (math.pi / 4) - 1) < 0.01  # the mask holds the body's momentum
+    assert abs(p1 - p0) < 1e-12 * abs(p0)
