@@ -188,20 +188,21 @@ def step_cost(shape, bcs=None, dtype=jnp.float32, n_steps: int = 20, repeats: in
             "device": str(jax.devices()[0])}
 
 
-def _disk_or_ball(g: Grid, center, radius):
+def _disk_or_ball(g: Grid, center, radius, shift: float = 0.0):
     xs = g.cell_centers()
     r2 = sum((x - c) ** 2 for x, c in zip(xs, center))
-    return immersed.mask_from_sdf(jnp.sqrt(r2) - radius, g.h)
+    return immersed.mask_from_sdf(jnp.sqrt(r2) - radius, g.h, shift=shift)
 
 
 def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 24.0, ly: float = 16.0,
-                   t_end: float | None = None, dtype=jnp.float32):
+                   t_end: float | None = None, dtype=jnp.float32, mask_shift: float = 0.0):
     """Vortex shedding behind a fixed cylinder at Re = 100: Strouhal number, mean drag, lift amplitude.
 
     References (cases.md): mean Cd 1.33-1.40, lift amplitude 0.30-0.35, St 0.164-0.169 (Wu & Shu
     2009: 1.364, +-0.344; Williamson 1988 fit St = -3.3265/Re + 0.1816 + 1.6e-4 Re = 0.165).
     Shedding is triggered by a small transverse velocity bump behind the cylinder at t = 0.
-    Statistics over the last third of the run.
+    Statistics over the last third of the run. ``mask_shift``: the mask's transition moved
+    inward by that many cells (docs/coupling.md, "Mask shift").
     """
     res = res or (8 if quick else 20)
     t_end = t_end or (60.0 if quick else 150.0)
@@ -209,7 +210,7 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 24.0
     g = Grid((int(lx * res), int(ly * res)), h, [(inflow((1.0, 0.0)), "outflow"), ("slip", "slip")],
              dtype=dtype)
     xc = (8.0, 0.5 * ly)
-    b = immersed.make_bodies(g, [_disk_or_ball(g, xc, D / 2)], [g.zeros_velocity()], [xc])
+    b = immersed.make_bodies(g, [_disk_or_ball(g, xc, D / 2, mask_shift)], [g.zeros_velocity()], [xc])
     X, Y = g.face_centers(1)
     bump = 0.2 * jnp.exp(-((X - xc[0] - 1.5) ** 2 + (Y - xc[1]) ** 2))
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), bump))
