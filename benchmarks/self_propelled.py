@@ -28,7 +28,7 @@ import time
 
 import jax
 
-from finray.casefile import parse_value
+from finray.casefile import parse_overrides
 from finray.cases import get_case
 
 
@@ -67,10 +67,7 @@ def main(argv=None):
                    "156,208 for carling-eel)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     a = p.parse_args(argv)
-    extra = {}
-    for item in a.set:
-        key, _, value = item.partition("=")
-        extra[key.strip()] = parse_value(value.strip())
+    extra = parse_overrides(a.set)
     res = a.resolutions or ("24,32" if a.case == "three-link" else "156,208")
     print(f"{a.case}, {a.periods:g} periods, jax {jax.__version__}, {jax.devices()[0].device_kind}, "
           f"{platform.machine()}, {os.cpu_count()} cores; overrides {extra or 'none'}")

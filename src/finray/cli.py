@@ -17,19 +17,6 @@ from finray.errors import FinrayError
 __all__ = ["main"]
 
 
-def _parse_set(items):
-    """``--set key=value`` pairs; values are TOML literals (numbers, booleans, arrays), else strings."""
-    from finray.casefile import parse_value
-
-    out = {}
-    for item in items or []:
-        if "=" not in item:
-            raise FinrayError(f"--set expects key=value, got {item!r}")
-        k, v = item.split("=", 1)
-        out[k.strip()] = parse_value(v.strip())
-    return out
-
-
 def _split_values(text: str) -> list[str]:
     """``v1,v2,[a,b]`` -> ``["v1", "v2", "[a,b]"]``: commas inside brackets or quotes stay."""
     parts, depth, quote, cur = [], 0, None, ""
@@ -67,11 +54,11 @@ def _parse_sweep(item):
 
 
 def _cmd_run(args) -> int:
-    from finray.casefile import is_case_path, load_case
+    from finray.casefile import is_case_path, load_case, parse_overrides
     from finray.casefile.run import run_case_file
     from finray.cases import get_case
 
-    overrides = _parse_set(args.set)
+    overrides = parse_overrides(args.set)
     sweep = _parse_sweep(args.sweep)
     progress = not args.quiet
     if is_case_path(args.case):  # a user's case file

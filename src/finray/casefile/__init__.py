@@ -8,11 +8,11 @@ Python cases in :mod:`finray.cases` (``shipped_cases()``). The schema is in
 """
 
 from finray.casefile.build import build_grid, build_model, build_setup, build_shape, mass_properties
-from finray.casefile.load import (apply_overrides, dump_case, is_case_path, load_case, parse_value, read_case,
-                                  shipped_case_text, shipped_cases)
+from finray.casefile.load import (apply_overrides, dump_case, is_case_path, load_case, parse_overrides, parse_value,
+                                  read_case, shipped_case_text, shipped_cases)
 from finray.casefile.schema import CaseSpec
 
-__all__ = ["CaseSpec", "load_case", "read_case", "apply_overrides", "parse_value", "dump_case", "is_case_path",
+__all__ = ["CaseSpec", "load_case", "read_case", "apply_overrides", "parse_value", "parse_overrides", "dump_case", "is_case_path",
            "shipped_cases", "shipped_case_text", "build_setup", "build_model", "build_grid", "build_shape",
            "mass_properties", "load_setup"]
 

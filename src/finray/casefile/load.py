@@ -33,9 +33,14 @@ def is_case_path(text: str) -> bool:
     return str(text).endswith(".toml") or Path(text).is_file()
 
 
+def _is_file_source(source) -> bool:
+    """A case given as a path (a one-line string or a Path), not as TOML text."""
+    return isinstance(source, Path) or "\n" not in str(source)
+
+
 def read_case(source: str | Path, label: str | None = None) -> tuple[dict, str]:
     """``(raw table, label)`` of a case file given as a path or as TOML text."""
-    if isinstance(source, Path) or "\n" not in str(source):
+    if _is_file_source(source):
         path = Path(source)
         label = label or f"case file {path}"
         try:
@@ -58,6 +63,17 @@ def parse_value(text: str) -> Any:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text
+
+
+def parse_overrides(items) -> dict:
+    """``--set key=value`` items as an overrides dict (values by :func:`parse_value`)."""
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise CaseError(f"--set expects key=value, got {item!r}")
+        k, v = item.split("=", 1)
+        out[k.strip()] = parse_value(v.strip())
+    return out
 
 
 _PART = re.compile(r"^([^.\[\]]+)((?:\[\d+\])*)$")
@@ -134,7 +150,7 @@ def load_case(source: str | Path, overrides: Mapping[str, Any] | None = None, qu
     the current directory; the spec holds the path it found (the run folder's ``case.toml``
     then names the same file)."""
     raw, label = read_case(source, label)
-    folder = Path(source).parent if isinstance(source, Path) or "\n" not in str(source) else None
+    folder = Path(source).parent if _is_file_source(source) else None
     spec = _validate(_resolve_mesh_files(raw, folder), label)
     note = ""
     try:
