@@ -184,6 +184,18 @@ def _outflow_tendency(ua, a, grid, uf_a):
 # momentum right-hand side
 # ------------------------------------------------------------------------------------------------
 
+def _after(u, dep):
+    """``u`` unchanged, but computed after ``dep`` (``u + 0 dep[0]``): orders the components.
+
+    Without it XLA's CPU scheduler builds the padded copies of every component before the first
+    tendency (201 instead of 122 bytes per cell for a 3D step at 64^3, docs/fluid.md); an
+    ``optimization_barrier`` does not survive to scheduling there.  A non-finite ``dep`` makes
+    ``u`` NaN, which the run's check stops on anyway.
+    """
+    z = 0.0 * dep.reshape(-1)[0]
+    return tuple(x + z for x in u)
+
+
 def momentum_rhs(u, grid: Grid, t, nu, frame_velocity, scheme: str = "quick"):
     """Convection + diffusion tendency ``-div((u - U_f) (x) u - nu grad u)`` for every face.
 
@@ -219,6 +231,8 @@ def momentum_rhs(u, grid: Grid, t, nu, frame_velocity, scheme: str = "quick"):
                 val = 0.0 if ob[side] is None else jnp.squeeze(ob[side], axis=a)
                 tend = _set_layer(tend, a, layer, val)
         out.append(tend)
+        if a < d - 1:
+            u = _after(u, tend)
     return tuple(out)
 
 
