@@ -83,8 +83,7 @@ def main(argv=None):
                       "cpu_count": __import__("os").cpu_count()}), flush=True)
 
     big2d = (256, 256) if args.quick else (1024, 1024)
-    big3d = (32, 32, 32) if args.quick else ((128, 128, 128) if jax.devices()[0].platform != "cpu"
-                                             else (64, 64, 64))
+    big3d = (32, 32, 32) if args.quick else (128, 128, 128)  # the 3D case
     from finray.fluid.flow import StepConfig
     cost = {}
     for shape, bcs, label in [
