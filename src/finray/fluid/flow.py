@@ -185,14 +185,16 @@ def _outflow_tendency(ua, a, grid, uf_a):
 # ------------------------------------------------------------------------------------------------
 
 def _after(u, dep):
-    """``u`` unchanged, but computed after ``dep`` (``u + 0 dep[0]``): orders the components.
+    """``u`` unchanged, but computed after ``dep`` (``u + 0 sum(dep)``): orders the components.
 
     Without it XLA's CPU scheduler builds the padded copies of every component before the first
     tendency (201 instead of 122 bytes per cell for a 3D step at 64^3, docs/fluid.md); an
-    ``optimization_barrier`` does not survive to scheduling there.  A non-finite ``dep`` makes
-    ``u`` NaN, which the run's check stops on anyway.
+    ``optimization_barrier`` does not survive to scheduling there.  The dependency is a full
+    reduction, which XLA computes once: a single element of ``dep`` is fused into every
+    consumer and recomputed there (a 3D periodic step ran 6x slower that way).  A non-finite
+    ``dep`` makes ``u`` NaN, which the run's check stops on anyway.
     """
-    z = 0.0 * dep.reshape(-1)[0]
+    z = 0.0 * jnp.sum(dep)
     return tuple(x + z for x in u)
 
 
