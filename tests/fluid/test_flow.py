@@ -19,7 +19,7 @@ import pytest
 
 from finray.fluid import Grid, pressure_projection
 from finray.fluid import inflow as flow_inflow
-from finray.fluid import diagnostics, flow
+from finray.fluid import diagnostics, flow, immersed
 
 TWO_PI = 2 * np.pi
 
@@ -198,3 +198,26 @@ def test_time_dependent_inflow_moves_the_column_and_sets_the_pressure_gradient()
     x = g.coords(0)
     dUdt = 1.0 * np.cos(2.0 * (t - 0.5 * dt))  # the step's pressure is centred in the step
     np.testing.assert_allclose(np.asarray(st.p)[:, 3], -dUdt * (x - L), rtol=2e-3, atol=1e-4)
+
+
+def test_adaptive_dt_is_chosen_again_after_the_impulsive_start():
+    """A cylinder penalised into a uniform stream at Re 40, D/40, 6D x 4D (slip sides): the first
+    step turns the stream into the flow around the body, about twice as fast at its flanks. With
+    the whole first chunk at the dt of the uniform start (the viscous limit here) the run blew up
+    at step 37; the first chunk is now one step and dt is chosen again from the new field, so
+    every later step keeps the Courant number asked for (0.3 on sum_a max|u_a| dt / h)."""
+    g = Grid((240, 160), 1.0 / 40, [(flow_inflow((1.0, 0.0)), "outflow"), ("slip", "slip")])
+    X, Y = g.cell_centers()
+    chi = immersed.mask_from_sdf(jnp.sqrt((X - 1.8) ** 2 + (Y - 2.0) ** 2) - 0.5, g.h)
+    b = immersed.make_bodies(g, [chi], [g.zeros_velocity()], [(1.8, 2.0)])
+    st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1))))
+    st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 40.0), t_end=0.4, cfl=0.3, chunk=200, bodies=b)
+    assert len(hist[0].t) == 1  # the start on its own
+    assert abs(float(st.t) - 0.4) < 1e-5
+    t = np.concatenate([[0.0]] + [np.asarray(h.t, float) for h in hist])
+    dt = np.diff(t)
+    umax = np.concatenate([np.asarray(h.umax) for h in hist])
+    assert np.all(np.isfinite(umax)) and umax.max() > 1.5  # the flanks run faster than the stream
+    assert dt[0] > 0.0049  # the start: the viscous limit 0.4 h^2 / (2 nu) = 0.005
+    assert dt[1:].max() < 0.0045  # chosen again from the flow around the body
+    assert (umax[1:] * dt[1:] / g.h).max() < 0.3 * 1.05  # the Courant number asked for

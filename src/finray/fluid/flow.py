@@ -393,7 +393,12 @@ def simulate(state: FlowState, grid: Grid, prm: FlowParams, t_end: float | None 
     """Host loop: run until ``t_end`` (or for ``n_steps``), choosing ``dt`` between chunks.
 
     ``dt`` fixes the step (checked against the CFL and viscous limits); otherwise the step is the
-    stable one at ``cfl`` recomputed before every chunk.  After each chunk the velocity is checked:
+    stable one at ``cfl`` recomputed before every chunk, and the first chunk is a single step: the
+    first step can change the velocity by O(1) (a body penalised into a uniform stream turns it
+    into the flow around the body, twice as fast at its flanks), and a whole chunk at the ``dt``
+    of the starting field would run at twice the Courant number asked for (at the viscous limit
+    that is unstable: the Re 40 cylinder at D/40 blew up after 45 steps).  After each chunk the
+    velocity is checked:
     a non-finite value stops the run with a :class:`FluidError` naming the step and the place where
     it first appeared.  Returns ``(state, list of per-chunk StepInfo)``.
     """
@@ -440,6 +445,10 @@ def simulate(state: FlowState, grid: Grid, prm: FlowParams, t_end: float | None 
                 h_dt = remaining / n
         else:
             n = min(chunk, n_steps - done)
+        if dt is None and done == 0:
+            n = 1  # then choose dt again from the field after the start
+            if t_end is not None:
+                h_dt = min(h_dt, remaining)
         new, info = run_chunk(state, h_dt, grid, prm, n, bodies, config, bodies_fn)
         umax = np.asarray(info.umax)
         courant = umax * h_dt / grid.h
