@@ -52,7 +52,7 @@ from finray.mbd.state import State, impose_prescribed
 
 __all__ = ["CoupledState", "CoupledInfo", "advance_configuration", "face_weights", "grid_inertia", "grid_momentum",
            "coupled_step", "run_coupled", "density_ratios", "validate_swimmer", "simulate_coupled", "fill_masks",
-           "moves_freely"]
+           "moves_freely", "initial_fluid"]
 
 
 class _CoupledFields(NamedTuple):
@@ -475,6 +475,15 @@ def fill_masks(model: Model, shapes: Sequence, grid: Grid, state: State, fluid: 
     return fluid._replace(u=pressure_projection(u, grid, target.astype(grid.dtype))[0])
 
 
+def initial_fluid(model: Model, shapes: Sequence, grid: Grid, state: State, frame=None,
+                  mask_shift: float = 0.0) -> flow.FlowState:
+    """The fluid a fresh coupled run starts from: at rest, or :func:`fill_masks` when the tree
+    moves freely at the start (:func:`moves_freely`)."""
+    if moves_freely(model, state):
+        return fill_masks(model, shapes, grid, state, frame=frame, mask_shift=mask_shift)
+    return flow.initial_state(grid)
+
+
 def _follow_axes(follow, d: int):
     if follow is None or follow is False:
         return None
@@ -496,7 +505,7 @@ def simulate_coupled(model: Model, shapes: Sequence, grid: Grid, prm: flow.FlowP
     ``callback(cs, info)`` runs after each chunk (outputs, progress). ``start``: a complete
     coupled state to continue from (a checkpoint); it replaces ``state`` and ``fluid``. Without
     ``fluid`` the fluid starts at rest, except in the masks of a tree whose free degrees of
-    freedom are given initial velocities (:func:`moves_freely`, :func:`fill_masks`).
+    freedom are given initial velocities (:func:`initial_fluid`).
     ``follow_state``: a dict holding the follow filter (its centre-of-mass history, reference
     position and current frame velocity, JSON-able); it is updated in place after each chunk,
     and a filled one continues the filter, so that a run resumed from a checkpoint with the
@@ -530,10 +539,9 @@ def simulate_coupled(model: Model, shapes: Sequence, grid: Grid, prm: flow.FlowP
     if follow_time is not None and not (np.isfinite(follow_time) and follow_time > 0):
         raise ModelError(f"follow_time must be positive, got {follow_time}")
     ratios = density_ratios(model)
-    if start is None and fluid is None and moves_freely(model, state):
-        # a tree released with velocities: its masks start moving with it (see fill_masks)
-        fluid = fill_masks(model, shapes, grid, state, frame=frame0, mask_shift=config.mask_shift)
-    cs = start if start is not None else CoupledState(state, fluid if fluid is not None else flow.initial_state(grid))
+    if start is None and fluid is None:
+        fluid = initial_fluid(model, shapes, grid, state, frame=frame0, mask_shift=config.mask_shift)
+    cs = start if start is not None else CoupledState(state, fluid)
     if cs.frame is None:
         cs = cs._replace(frame=jnp.asarray(frame0))
     if axes is not None:

@@ -48,7 +48,7 @@ import finray
 from finray import coupling
 from finray.bodies.raster import body_masks
 from finray.errors import FinrayError, ModelError, RunInterrupted
-from finray.fluid import diagnostics, flow
+from finray.fluid import diagnostics
 from finray.fluid.grid import cell_average
 from finray.io import vtk
 from finray.io.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
@@ -189,13 +189,10 @@ def initial_coupled_state(setup: CoupledSetup) -> coupling.CoupledState:
     """The coupled state a fresh run starts from; its tree structure is the checkpoints' template.
 
     The fluid is at rest, except in the masks of a tree whose free degrees of freedom are given
-    initial velocities (:func:`finray.coupling.fill_masks`)."""
-    s = setup.state
-    if coupling.moves_freely(setup.model, s):
-        fluid = coupling.fill_masks(setup.model, setup.shapes, setup.grid, s, mask_shift=setup.config.mask_shift)
-    else:
-        fluid = flow.initial_state(setup.grid)
-    return coupling.CoupledState(s, fluid)
+    initial velocities (:func:`finray.coupling.initial_fluid`)."""
+    fluid = coupling.initial_fluid(setup.model, setup.shapes, setup.grid, setup.state,
+                                   mask_shift=setup.config.mask_shift)
+    return coupling.CoupledState(setup.state, fluid)
 
 
 def snapshot_fields(setup: CoupledSetup, cs) -> dict[str, np.ndarray]:

@@ -434,21 +434,18 @@ def simulate(state: FlowState, grid: Grid, prm: FlowParams, t_end: float | None 
         elif done >= n_steps:
             break
         h_dt = dt if dt is not None else stable_dt(state, grid, prm, cfl)
+        cap = 1 if dt is None and done == 0 else chunk  # then dt is chosen again after the start
         if not (np.isfinite(h_dt) and h_dt > dt_min):
             raise FluidError(f"stable time step {h_dt:.3g} at t = {t:.6g} is below dt_min = {dt_min:.3g}: "
                              f"the CFL {cfl} cannot be met (the velocity has grown too large)")
         if t_end is not None:
             # a last step shorter than ~dt/100 would amplify round-off (p = phi / dt); absorb it
             need = max(1, int(math.ceil(remaining / h_dt - 1e-2)))
-            n = min(chunk, need)
+            n = min(cap, need)
             if n == need:
                 h_dt = remaining / n
         else:
-            n = min(chunk, n_steps - done)
-        if dt is None and done == 0:
-            n = 1  # then choose dt again from the field after the start
-            if t_end is not None:
-                h_dt = min(h_dt, remaining)
+            n = min(cap, n_steps - done)
         new, info = run_chunk(state, h_dt, grid, prm, n, bodies, config, bodies_fn)
         umax = np.asarray(info.umax)
         courant = umax * h_dt / grid.h
