@@ -50,7 +50,11 @@ def test_eigenvalues_are_those_of_the_3_point_operator(kind):
 GRIDS_2D = list(itertools.product(AXIS_PAIRS, AXIS_PAIRS))
 GRIDS_3D = [(("periodic", "periodic"), ("noslip", "outflow"), ("slip", "slip")),
             (("outflow", "outflow"), ("periodic", "periodic"), ("noslip", "noslip")),
-            (("outflow", "slip"), ("noslip", "noslip"), ("outflow", "noslip"))]
+            (("outflow", "slip"), ("noslip", "noslip"), ("outflow", "noslip")),
+            # three DCT-II / DST-II axes (the per-axis solve), and none (the spectral one in 3D)
+            (("noslip", "noslip"), ("slip", "noslip"), ("noslip", "slip")),
+            (("outflow", "outflow"),) * 3,
+            (("noslip", "outflow"), ("periodic", "periodic"), ("outflow", "slip"))]
 
 
 @pytest.mark.parametrize("bcs", GRIDS_2D + GRIDS_3D)
@@ -122,3 +126,16 @@ def test_projection_absolute_divergence_smooth_field(bcs, dtype, tol):
     v, _ = pressure_projection(u, g, refine=1 if dtype == jnp.float32 else 0)
     assert float(jnp.max(jnp.abs(divergence(u, g)))) > 1.0
     assert float(jnp.max(jnp.abs(divergence(v, g)))) <= tol
+
+
+@pytest.mark.parametrize("bcs", GRIDS_2D)
+@pytest.mark.parametrize("shape", [(12, 10), (9, 7)])
+def test_spectral_solve_matches_per_axis_transforms(bcs, shape, rng):
+    """The one-FFT spectral solve and the per-axis transforms are two derivations of one inverse."""
+    g = Grid(shape, 0.1, list(bcs), dtype=jnp.float64)
+    f = rng.standard_normal(shape)
+    if g.pressure_singular:
+        f -= f.mean()
+    a = np.asarray(poisson._solve_spectral(jnp.asarray(f), g))
+    b = np.asarray(poisson._solve_by_axes(jnp.asarray(f), g))
+    np.testing.assert_allclose(a, b, atol=1e-12 * np.abs(b).max())

@@ -24,6 +24,8 @@ orthonormal, so each real transform's inverse is its transpose (DCT-IV/DST-IV ar
 
 from __future__ import annotations
 
+import itertools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -104,15 +106,37 @@ def idst2(x, axis=-1):
 
 
 def _type4(x, axis, sine: bool):
+    """Orthonormal DCT-IV (DST-IV with ``sine``) along ``axis``.
+
+    Even ``N``: one complex FFT of length ``N/2``.  With
+    ``z_n = (x_{2n} + i x_{N-1-2n}) exp(-i pi (4n+1) / 4N)`` and
+    ``w_k = 2 exp(-i pi k / N) FFT_{N/2}(z)_k``, the unnormalised transform is
+    ``X_{2k} = Re w_k``, ``X_{N-1-2k} = -Im w_k``.  Odd ``N``: a zero-padded complex FFT of length
+    ``2N``, ``X_k = Re[exp(-i pi (2k+1)/4N) FFT_2N(x_n exp(-i pi n / 2N))_k]``.  The DST-IV is
+    ``DST-IV(x)_k = (-1)^k DCT-IV(x_{N-1-n})_k``.
+    """
     y = _move(x, axis)
     n = y.shape[-1]
     cdt = jnp.complex128 if y.dtype == jnp.float64 else jnp.complex64
-    k = np.arange(n)
-    pre = jnp.asarray(np.exp(-1j * np.pi * k / (2 * n)), cdt)
-    post = jnp.asarray(np.exp(-1j * np.pi * (2 * k + 1) / (4 * n)) * np.sqrt(2.0 / n), cdt)
-    z = jnp.fft.fft(y.astype(cdt) * pre, n=2 * n, axis=-1)[..., :n] * post
-    out = -z.imag if sine else z.real
-    return jnp.moveaxis(out.astype(y.dtype), -1, axis)
+    if sine:
+        y = jnp.flip(y, axis=-1)
+    if n % 2 == 0:
+        j = np.arange(n // 2)
+        pre = jnp.asarray(np.exp(-1j * np.pi * (4 * j + 1) / (4 * n)), cdt)
+        post = jnp.asarray(2 * np.exp(-1j * np.pi * j / n) * np.sqrt(1.0 / (2 * n)), cdt)
+        z = jax.lax.complex(y[..., ::2], jnp.flip(y[..., 1::2], axis=-1)) * pre
+        w = jnp.fft.fft(z, axis=-1) * post
+        # even slots X_{2k} = Re w_k; odd slots X_{N-1-2k} = -Im w_k, in reverse order
+        out = jnp.stack([w.real, jnp.flip(-w.imag, axis=-1)], axis=-1).reshape(y.shape)
+    else:
+        k = np.arange(n)
+        pre = jnp.asarray(np.exp(-1j * np.pi * k / (2 * n)), cdt)
+        post = jnp.asarray(np.exp(-1j * np.pi * (2 * k + 1) / (4 * n)) * np.sqrt(2.0 / n), cdt)
+        out = (jnp.fft.fft(y.astype(cdt) * pre, n=2 * n, axis=-1)[..., :n] * post).real
+    out = out.astype(y.dtype)
+    if sine:
+        out = out * _alternating(n, out.dtype)
+    return jnp.moveaxis(out, -1, axis)
 
 
 def dct4(x, axis=-1):
@@ -146,6 +170,127 @@ def eigenvalues(n: int, h: float, kind: str) -> np.ndarray:
     return -4.0 * np.sin(theta) ** 2 / h ** 2
 
 
+def _subsets(axes):
+    return [c for r in range(len(axes) + 1) for c in itertools.combinations(axes, r)]
+
+
+def _along(v, a, d):
+    shp = [1] * d
+    shp[a] = -1
+    return np.reshape(v, shp)
+
+
+def _negate_index(y, axis):
+    """``y[(N - k) mod N]`` along ``axis`` (the DFT index of ``-k``), as a reversal shifted by one
+    (``lax.pad``) and a select at ``k = 0``: elementwise, so it fuses into its consumer."""
+    n = y.shape[axis]
+    if n == 1:
+        return y
+    cfg = [(0, 0, 0)] * y.ndim
+    cfg[axis] = (1, -1, 0)
+    shifted = jax.lax.pad(jnp.flip(y, axis=axis), jnp.zeros((), y.dtype), cfg)
+    first = jax.lax.broadcasted_iota(jnp.int32, y.shape, axis) == 0
+    return jnp.where(first, y, shifted)
+
+
+def _makhoul_permutation(n: int) -> np.ndarray:
+    """Makhoul's (1980) order: even samples, then odd samples reversed (``v_j = x_{perm[j]}``)."""
+    return np.concatenate([np.arange(0, n, 2), np.arange(1, n, 2)[::-1]])
+
+
+def _makhoul_order(x, axis):
+    return jnp.take(x, jnp.asarray(_makhoul_permutation(x.shape[axis])), axis=axis)
+
+
+def _makhoul_unorder(v, axis):
+    return jnp.take(v, jnp.asarray(np.argsort(_makhoul_permutation(v.shape[axis]))), axis=axis)
+
+
+def _axis_eigenvalues(n: int, h: float, kind: str, k) -> np.ndarray:
+    """Eigenvalue at spectral index ``k`` of an axis in :func:`solve_poisson`'s order (a DST-II axis
+    is a DCT-II axis of the modulated samples: its index ``N-1-j`` is the DCT-II's ``j``)."""
+    if kind == "dst2":
+        return -4.0 * np.cos(np.pi * k / (2 * n)) ** 2 / h ** 2
+    return eigenvalues(n, h, kind)[k] if kind != "fft" else -4.0 * np.sin(np.pi * k / n) ** 2 / h ** 2
+
+
+def _solve_spectral(f: jax.Array, grid: Grid) -> jax.Array:
+    """All DCT-II/DST-II axes and the periodic ones in one real FFT (see :func:`solve_poisson`)."""
+    dtype = f.dtype
+    d = grid.ndim
+    h = grid.h
+    shape = grid.shape
+    cdt = jnp.complex128 if dtype == jnp.float64 else jnp.complex64
+    kinds = [axis_transform(grid, a) for a in range(d)]
+    four = [a for a in range(d) if kinds[a] in ("dct4", "dst4")]
+    mak = [a for a in range(d) if kinds[a] in ("dct2", "dst2")]
+    ffts = [a for a in range(d) if kinds[a] not in ("dct4", "dst4")]
+    x = f
+    for a in mak:
+        if kinds[a] == "dst2":
+            x = x * jnp.asarray(_along((-1.0) ** np.arange(shape[a]), a, d), dtype)
+        x = _makhoul_order(x, a)
+    for a in four:
+        x = _type4(x, a, sine=kinds[a] == "dst4")
+    V = jnp.fft.rfftn(x, axes=ffts) if ffts else x
+    last = ffts[-1] if ffts else None
+    nk = {a: (V.shape[a]) for a in range(d)}
+
+    # per-axis vectors (eigenvalues at k and at N - k, k >= 1 indicator, phases); the barrier keeps
+    # XLA from folding the coefficients below into full-size constants (8 complex arrays in 3D)
+    vec = {}
+    for a in range(d):
+        k = np.arange(nk[a])
+        vec["lam", a] = _axis_eigenvalues(shape[a], h, kinds[a], k)
+        if a in mak:
+            vec["lam_r", a] = _axis_eigenvalues(shape[a], h, kinds[a], np.where(k >= 1, shape[a] - k, 0))
+            vec["ind", a] = (k >= 1).astype(float)
+            vec["ph", a] = -1j * np.exp(1j * np.pi * k / shape[a]) * (k >= 1)
+    vec = {key: jnp.asarray(_along(v, key[1], d), cdt if key[0] == "ph" else dtype) for key, v in vec.items()}
+    vec = jax.lax.optimization_barrier(vec)
+    recip = {}  # 1 / Lambda(R_T k) where T lies within M_k, else 0
+    for T in _subsets(mak):
+        L = sum(vec["lam_r" if a in T else "lam", a] for a in range(d))
+        m = 1.0
+        for a in T:
+            m = m * vec["ind", a]
+        recip[T] = jnp.where(L == 0, 0.0, m / jnp.where(L == 0, 1.0, L))
+    half = 1.0
+    for a in mak:
+        half = half * (1.0 - 0.5 * vec["ind", a])
+    for a in mak:  # fast Walsh-Hadamard: recip[Q] <- sum_T (-1)^|Q & T| recip[T]
+        for T in [T for T in recip if a not in T]:
+            Ta = tuple(sorted(T + (a,)))
+            recip[T], recip[Ta] = recip[T] + recip[Ta], recip[T] - recip[Ta]
+    out = 0.0
+    for Q in _subsets(mak):
+        c = half * recip[Q]
+        if Q:  # i^|Q| phi_Q(k); zero where k_a = 0 for some a in Q
+            ph = (1j) ** len(Q)
+            for a in Q:
+                ph = ph * vec["ph", a]
+            c = c * ph
+        if last in Q:
+            src = V
+            for b in ffts[:-1]:
+                if b not in Q:
+                    src = _negate_index(src, b)
+            src = jnp.conj(src)
+        else:
+            src = V
+            for a in Q:
+                src = _negate_index(src, a)
+        out = out + c * src
+    y = jnp.fft.irfftn(out, s=[shape[a] for a in ffts], axes=ffts).astype(dtype) if ffts else out.astype(dtype)
+    for a in four:
+        y = _type4(y, a, sine=kinds[a] == "dst4")
+    for a in reversed(mak):
+        y = _makhoul_unorder(y, a)
+        if kinds[a] == "dst2":
+            y = y * jnp.asarray(_along((-1.0) ** np.arange(shape[a]), a, d), dtype)
+    return y
+
+
 def _symbol(grid: Grid, dtype):
     d = grid.ndim
     lam = np.zeros(grid.shape)
@@ -162,12 +307,8 @@ def _symbol(grid: Grid, dtype):
     return jnp.asarray(inv, dtype)
 
 
-def solve_poisson(f: jax.Array, grid: Grid) -> jax.Array:
-    """Solve ``laplacian(p, grid) = f`` exactly (to round-off).
-
-    When the operator is singular (no Dirichlet face) the mean of ``f`` is removed first (the
-    compatibility condition) and the mean of ``p`` is zero.
-    """
+def _solve_by_axes(f: jax.Array, grid: Grid) -> jax.Array:
+    """Per-axis solve: each axis's real transform in turn (moved last), the symbol, the inverses."""
     dtype = f.dtype
     if grid.pressure_singular:
         f = f - jnp.mean(f)
@@ -203,6 +344,35 @@ def solve_poisson(f: jax.Array, grid: Grid) -> jax.Array:
         y, perm = to_end(y, perm, a)
         y = _REAL[kinds[a]][1](y, axis=-1)
     return jnp.transpose(y, np.argsort(perm))
+
+
+def solve_poisson(f: jax.Array, grid: Grid) -> jax.Array:
+    """Solve ``laplacian(p, grid) = f`` exactly (to round-off).
+
+    When the operator is singular (no Dirichlet face) the constant mode of ``f`` is dropped (the
+    compatibility condition) and the mean of ``p`` is zero.
+
+    In 2D, and in 3D without DCT-II/DST-II axes, the DCT-II/DST-II axes are not transformed one by
+    one (:func:`_solve_spectral`).  The samples are put in Makhoul's order along each of them (after a
+    ``(-1)^n`` modulation for the DST-II) and one real FFT over them and the periodic axes gives
+    ``V``.  With ``U = prod_a w_a^{k_a} V``, ``w_a = exp(-i pi / 2N_a)``, the DCT-II coefficients
+    ``X`` satisfy, axis by axis, ``U = C X`` with ``C_a = (I - i R_a) / 2`` (``R_a``: index
+    ``k -> N_a - k``; ``C_a = 1/2`` at ``k = 0``), so the solve ``X -> X / Lambda`` is, in ``V``,
+
+        V'(k) = sum_{Q subset M_k} c_Q(k) phi_Q(k) V(R_Q k),
+        c_Q(k) = i^|Q| 2^-|M_k| sum_{T subset M_k} (-1)^|Q & T| / Lambda(R_T k),
+
+    with ``M_k`` the DCT axes where ``k_a >= 1`` and ``phi_Q = W(R_Q k) / W(k)``.  ``V(R_Q k)``
+    outside the half spectrum of the real FFT is ``conj V(-R_Q k)``.  This is one pass over the
+    spectrum instead of a forward and an inverse transform per axis, each with a transposition:
+    1.4-1.8x faster on 1024^2 (docs/fluid.md).  DCT-IV/DST-IV axes (one Neumann and one Dirichlet
+    face) are transformed first and are then diagonal.  In 3D with DCT-II/DST-II axes the spectral
+    path is no faster and its chunk needs 15-35 bytes per cell more, so the per-axis solve
+    (:func:`_solve_by_axes`) is used there.
+    """
+    if grid.ndim == 2 or all(axis_transform(grid, a) not in ("dct2", "dst2") for a in range(grid.ndim)):
+        return _solve_spectral(f, grid)
+    return _solve_by_axes(f, grid)
 
 
 def pressure_projection(u, grid: Grid, div_target=None, refine: int | None = None):
