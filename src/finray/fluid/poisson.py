@@ -18,8 +18,11 @@ Dirichlet, Neumann     DST-IV                  ``-4 sin^2(pi (2k+1) / 4N)``
 ``jax.scipy.fft`` offers only the DCT-II (through a complex FFT); here the DCT-II/III use a real FFT
 (Makhoul 1980), the DST-II is built from the DCT-II with
 ``DST-II(x)_k = DCT-II((-1)^n x_n)_{N-1-k}`` and DCT-IV/DST-IV from one complex FFT of length
-``2N`` (``X_k = Re/-Im[exp(-i pi (2k+1)/4N) FFT_2N(x_n exp(-i pi n / 2N))_k]``).  All transforms are
-orthonormal, so each real transform's inverse is its transpose (DCT-IV/DST-IV are involutions).
+``N/2`` (even ``N``, :func:`dct4`) or ``2N`` (odd ``N``).  All transforms are orthonormal, so each
+real transform's inverse is its transpose (DCT-IV/DST-IV are involutions).  In 2D, and in 3D
+without DCT-II/DST-II axes, :func:`solve_poisson` does not apply the DCT-II/DST-II axis by axis:
+it takes one real FFT over those axes and the periodic ones and solves in one pass over that
+spectrum (derivation in its docstring).
 """
 
 from __future__ import annotations
@@ -209,9 +212,8 @@ def _makhoul_unorder(v, axis):
 def _axis_eigenvalues(n: int, h: float, kind: str, k) -> np.ndarray:
     """Eigenvalue at spectral index ``k`` of an axis in :func:`solve_poisson`'s order (a DST-II axis
     is a DCT-II axis of the modulated samples: its index ``N-1-j`` is the DCT-II's ``j``)."""
-    if kind == "dst2":
-        return -4.0 * np.cos(np.pi * k / (2 * n)) ** 2 / h ** 2
-    return eigenvalues(n, h, kind)[k] if kind != "fft" else -4.0 * np.sin(np.pi * k / n) ** 2 / h ** 2
+    lam = eigenvalues(n, h, kind)
+    return lam[n - 1 - k] if kind == "dst2" else lam[k]
 
 
 def _solve_spectral(f: jax.Array, grid: Grid) -> jax.Array:
@@ -225,16 +227,16 @@ def _solve_spectral(f: jax.Array, grid: Grid) -> jax.Array:
     four = [a for a in range(d) if kinds[a] in ("dct4", "dst4")]
     mak = [a for a in range(d) if kinds[a] in ("dct2", "dst2")]
     ffts = [a for a in range(d) if kinds[a] not in ("dct4", "dst4")]
+    # DST-II axes: the DCT-II of the (-1)^n-modulated samples, modulated again on the way out
+    sign = {a: jnp.asarray(_along((-1.0) ** np.arange(shape[a]), a, d), dtype) for a in mak if kinds[a] == "dst2"}
     x = f
     for a in mak:
-        if kinds[a] == "dst2":
-            x = x * jnp.asarray(_along((-1.0) ** np.arange(shape[a]), a, d), dtype)
-        x = _makhoul_order(x, a)
+        x = _makhoul_order(x * sign[a] if a in sign else x, a)
     for a in four:
         x = _type4(x, a, sine=kinds[a] == "dst4")
     V = jnp.fft.rfftn(x, axes=ffts) if ffts else x
     last = ffts[-1] if ffts else None
-    nk = {a: (V.shape[a]) for a in range(d)}
+    nk = V.shape  # the stored spectrum's length per axis (half along the real FFT's axis)
 
     # per-axis vectors (eigenvalues at k and at N - k, k >= 1 indicator, phases); the barrier keeps
     # XLA from folding the coefficients below into full-size constants (8 complex arrays in 3D)
@@ -286,8 +288,8 @@ def _solve_spectral(f: jax.Array, grid: Grid) -> jax.Array:
         y = _type4(y, a, sine=kinds[a] == "dst4")
     for a in reversed(mak):
         y = _makhoul_unorder(y, a)
-        if kinds[a] == "dst2":
-            y = y * jnp.asarray(_along((-1.0) ** np.arange(shape[a]), a, d), dtype)
+        if a in sign:
+            y = y * sign[a]
     return y
 
 
