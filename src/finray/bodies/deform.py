@@ -35,6 +35,24 @@ __all__ = ["RayPolynomial", "RayCosine", "FinRays"]
 _pytree = pytree_dataclass
 
 
+def _real_dtype(x):
+    """The floating dtype of ``x`` (float for integer input): the laws and the distance are
+    evaluated in the precision of the points, so a float32 grid's masks stay float32."""
+    dt = jnp.result_type(x)
+    return dt if jnp.issubdtype(dt, jnp.floating) else jnp.result_type(float)
+
+
+def _interp_linear(x, xp, fp):
+    """``jnp.interp(x, xp, fp)`` for a short increasing table: ``fp_0 + sum_i s_i clip(x - xp_i,
+    0, xp_{i+1} - xp_i)`` with the slopes ``s_i`` of the segments, constant beyond the ends (one
+    elementwise pass; ``jnp.interp`` searches the table in a loop)."""
+    out = jnp.broadcast_to(fp[0], jnp.shape(x)).astype(jnp.result_type(x, fp))
+    for i in range(xp.shape[0] - 1):
+        w = xp[i + 1] - xp[i]
+        out = out + (fp[i + 1] - fp[i]) / w * jnp.clip(x - xp[i], 0.0, w)
+    return out
+
+
 @_pytree(static=("degrees", "even"))
 class RayPolynomial:
     """``f(theta) = sum_i c_i theta^i`` (lowest power first).
@@ -52,7 +70,7 @@ class RayPolynomial:
     def __call__(self, theta):
         theta = jnp.abs(theta) if self.even else theta
         th = jnp.rad2deg(theta) if self.degrees else theta
-        c = jnp.asarray(self.coeffs, dtype=float)
+        c = jnp.asarray(self.coeffs, dtype=_real_dtype(th))
         val = jnp.polyval(c[::-1], th)
         return jnp.deg2rad(val) if self.degrees else val
 
@@ -110,17 +128,24 @@ class FinRays:
     dim = 3
 
     # --- frames: k the base axis, kp the other in-plane axis, n = k x kp out of plane
-    def _frame(self):
-        ex, ey, ez = jnp.eye(3)
+    def _frame(self, dtype=float):
+        ex, ey, ez = jnp.eye(3, dtype=dtype)
         if self.axis == "z":
             return ez, ex, jnp.cross(ez, ex)  # n = +y
         return ex, ez, jnp.cross(ex, ez)  # n = -y
 
+    def _clock(self, theta, t):
+        """``omega t`` reduced modulo ``2 pi`` in the precision of ``t``, then in that of ``theta``
+        (a float32 grid keeps its phase accurate over many periods)."""
+        wt = jnp.mod(jnp.asarray(self.omega, jnp.result_type(t, float)) * t, 2 * np.pi)
+        return wt.astype(_real_dtype(theta))
+
     def phi(self, theta, t):
-        return self.amplitude(theta) * jnp.sin(self.omega * t + self.phase(theta))
+        return self.amplitude(theta) * jnp.sin(self._clock(theta, t) + self.phase(theta))
 
     def phi_dot(self, theta, t):
-        return self.amplitude(theta) * self.omega * jnp.cos(self.omega * t + self.phase(theta))
+        omega = jnp.asarray(self.omega, _real_dtype(theta))
+        return self.amplitude(theta) * omega * jnp.cos(self._clock(theta, t) + self.phase(theta))
 
     def ray_angle(self, along, perp):
         """``theta`` of the rest ray through axial coordinate ``along`` and radius ``perp``."""
@@ -138,7 +163,7 @@ class FinRays:
     def _coords(self, p):
         """Axial coordinate ``a``, in-plane and out-of-plane coordinates ``x1, x2`` about the base
         axis, their radius ``s`` and the rest-ray angle ``theta`` of a point."""
-        k, kp, n = self._frame()
+        k, kp, n = self._frame(_real_dtype(p))
         a = p @ k
         x1, x2 = p @ kp, p @ n
         s = jnp.sqrt(x1 * x1 + x2 * x2)
@@ -155,13 +180,13 @@ class FinRays:
         front = jnp.where(s > 0, along > 0, c > 0)  # cos(beta - phi) > 0
         sheet = jnp.where(front, jnp.abs(off), s + rho) - self.thickness / 2
         th = jnp.asarray(self.theta_chord)
-        chord = jnp.interp(theta, th, jnp.asarray(self.chord))
+        chord = _interp_linear(theta, th, jnp.asarray(self.chord, th.dtype))
         outline = jnp.maximum(rho - chord, jnp.maximum(th[0] - theta, theta - th[-1]) * rho)
         return jnp.maximum(sheet, outline)
 
     def velocity(self, p, t=0.0):
         """Deformation velocity ``phi_dot(theta(p), t) k x p`` in the fin frame."""
-        k, _, _ = self._frame()
+        k, _, _ = self._frame(_real_dtype(p))
         theta = self._coords(p)[4]
         return self.phi_dot(theta, t)[..., None] * jnp.cross(k, p)
 

@@ -78,7 +78,7 @@ class Circle(Shape):
         _positive(self.radius, "radius", "circle")
 
     def sdf(self, p):
-        return jnp.linalg.norm(p, axis=-1) - self.radius
+        return _norm(p) - self.radius
 
     def bounds(self):
         r = float(self.radius)
@@ -126,10 +126,16 @@ class Ellipsoid(Shape):
         return -r, r
 
 
+def _norm(p):
+    """Euclidean norm over the last axis, written out per component (a short axis: one
+    elementwise pass that fuses with its neighbours instead of a separate reduction)."""
+    return jnp.sqrt(sum(p[..., i] * p[..., i] for i in range(p.shape[-1])))
+
+
 def _ellipsoid_sdf(p, r):
     """First-order distance ``k0 (k0 - 1) / k1`` (exact on the surface, unit gradient there)."""
-    k0 = jnp.linalg.norm(p / r, axis=-1)
-    k1 = jnp.linalg.norm(p / (r * r), axis=-1)
+    k0 = _norm(p / r)
+    k1 = _norm(p / (r * r))
     safe = jnp.maximum(k1, 1e-30)
     return jnp.where(k1 > 1e-30, k0 * (k0 - 1.0) / safe, -jnp.min(r))
 
@@ -149,7 +155,7 @@ class Box(Shape):
 
     def sdf(self, p):
         q = jnp.abs(p) - jnp.asarray(self.size) / 2
-        outside = jnp.linalg.norm(jnp.maximum(q, 0.0), axis=-1)
+        outside = _norm(jnp.maximum(q, 0.0))
         inside = jnp.minimum(jnp.max(q, axis=-1), 0.0)
         return outside + inside
 
@@ -242,7 +248,7 @@ class Extruded(Shape):
         d2 = self.profile.sdf(p[..., :2])
         dz = jnp.abs(p[..., 2]) - self.thickness / 2
         w = jnp.stack([d2, dz], axis=-1)
-        return jnp.minimum(jnp.max(w, axis=-1), 0.0) + jnp.linalg.norm(jnp.maximum(w, 0.0), axis=-1)
+        return jnp.minimum(jnp.max(w, axis=-1), 0.0) + _norm(jnp.maximum(w, 0.0))
 
     def bounds(self):
         lo, hi = self.profile.bounds()

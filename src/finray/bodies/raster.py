@@ -221,8 +221,12 @@ def window_masks(grid: Grid, plan: win.WindowPlan, shapes: Sequence, poses, t, w
         defs.append(tuple(jax.vmap(partial(deformation, a))(stacked, Tg, *[x[idx] for x in xf[a]])
                           for a in range(d)))
     chi = _regroup(chis, plan.groups, nb)
-    faces = tuple(0.5 * (chi + _shift_low(chi, a)) for a in range(d))
     dfm = None if not deforming else tuple(_regroup([q[a] for q in defs], plan.groups, nb) for a in range(d))
+    # the masks are read by the face masks, the union and the window sums: the barrier keeps the
+    # union's window updates in place instead of fused with the distance function (3D body + fin,
+    # 96 x 48 x 48: about 3 ms per step less)
+    chi, dfm = jax.lax.optimization_barrier((chi, dfm))
+    faces = tuple(0.5 * (chi + _shift_low(chi, a)) for a in range(d))
     return BodyWindows(pl, po, chi, faces, dfm, None, None, P[:, :d, d], win.edge_max(chi))
 
 
@@ -322,6 +326,22 @@ def _window_grid(grid: Grid, size) -> Grid:
     return Grid(size, grid.h, bcs, origin=(0.0,) * grid.ndim, dtype=grid.dtype)
 
 
+def _first_true(mask, size: int):
+    """Indices of the first ``size`` True entries of each row of ``mask`` (nb, n), padded with
+    0 (``jnp.nonzero(size=, fill_value=0)`` per row): a running count, blocked so that the
+    scan is short, and a binary search for each rank (about half the cost of ``nonzero``)."""
+    nb, n = mask.shape
+    B = 512
+    m = -(-n // B)
+    x = jnp.pad(mask.astype(jnp.int32), ((0, 0), (0, m * B - n))).reshape(nb, m, B)
+    inner = jnp.cumsum(x, axis=2)
+    last = inner[:, :, -1]
+    count = (inner + (jnp.cumsum(last, axis=1) - last)[:, :, None]).reshape(nb, m * B)
+    rank = jnp.arange(1, size + 1, dtype=jnp.int32)
+    i = jax.vmap(lambda c: jnp.searchsorted(c, rank, side="left", method="scan_unrolled"))(count)
+    return jnp.where(i < n, i, 0).astype(jnp.int32)
+
+
 def _bilinear(F, coords, shape):
     """Multilinear interpolation of ``F`` (*shape, m) at ``coords`` (d arrays (K,)), indices
     clamped to the array (``map_coordinates(order=1, mode="nearest")``, all ``m`` fields at once)."""
@@ -338,6 +358,12 @@ def _bilinear(F, coords, shape):
             wgt = wgt * (t[a] if up else 1.0 - t[a])
         out = out + wgt[:, None] * F[tuple(idx)]
     return out
+
+
+def _lagrange_at_zero(lift):
+    """Weights of :func:`finray.fluid.immersed.extrapolate_to_surface`: the value at 0 of the
+    polynomial through samples at ``lift`` is ``sum_i w_i s_i``."""
+    return tuple(float(np.prod([lj / (lj - li) for j, lj in enumerate(lift) if j != i])) for i, li in enumerate(lift))
 
 
 def window_surface_forces(u, p, grid: Grid, plan: win.WindowPlan, bw: BodyWindows, un: immersed.Union,
@@ -365,13 +391,14 @@ def window_surface_forces(u, p, grid: Grid, plan: win.WindowPlan, bw: BodyWindow
     po, pl = bw.outer, bw.place
     uk = [jax.vmap(lambda i, x=x, a=a: jax.lax.dynamic_slice(x, tuple(i), wg.face_shape(a)))(po.index)
           for a, x in enumerate(win.extend(c, grid, plan) for c in u)]
-    D = jax.vmap(lambda *v: immersed.strain_rate(v, wg))(*uk)
-    F = jnp.stack([win.take(win.extend(p, grid, plan), plan.outer, po)] + [D[:, a, b] for a, b in pairs], axis=-1)
+    D = jax.vmap(lambda *v: immersed.strain_rate_pairs(v, wg))(*uk)
+    F = jnp.stack([win.take(win.extend(p, grid, plan), plan.outer, po)] + [D[ab] for ab in pairs], axis=-1)
     chi = win.take(win.extend(un.chi, grid, plan), plan.size, pl)
-    gchi = jnp.stack([_central_window(chi, a, h) for a in range(d)], axis=-1).reshape(nb, -1, d)
-    band = bw.own.reshape(nb, -1) & (jnp.sum(gchi ** 2, axis=-1) > 0)
+    grads = [_central_window(chi, a, h) for a in range(d)]
+    gchi = jnp.stack(grads, axis=-1).reshape(nb, -1, d)
+    band = bw.own.reshape(nb, -1) & (sum(x * x for x in grads).reshape(nb, -1) > 0)
     K = plan.band
-    cells = jax.vmap(lambda b: jnp.nonzero(b, size=K, fill_value=0)[0])(band)
+    cells = _first_true(band, K)
     valid = jnp.take_along_axis(band, cells, axis=1).astype(dt_)  # fill entries: the corner, never owned
     excess = jnp.maximum(jnp.sum(band, axis=1) - K, 0)
     g = jnp.take_along_axis(gchi, cells[..., None], axis=1)
@@ -381,8 +408,14 @@ def window_surface_forces(u, p, grid: Grid, plan: win.WindowPlan, bw: BodyWindow
     pos = [ij[a].astype(dt_) + (pl.start[:, a] - po.start[:, a]).astype(dt_)[:, None] for a in range(d)]
     sample = jax.vmap(partial(_bilinear, shape=plan.outer))
     samples = [sample(F, [pos[a] + delta * n[..., a] for a in range(d)]) for delta in ls]
-    pw = immersed.extrapolate_to_surface([s[..., 0] for s in samples[:2]], ls[:2])
-    Dw = {ab: immersed.extrapolate_to_surface([s[..., col[ab]] for s in samples], ls) for ab in pairs}
+    # extrapolated to the surface: the pressure linearly through the first two samples, the
+    # rate of strain quadratically through all (one weighted sum over the stacked samples, with
+    # a weight table per channel, in place of one extrapolation per channel)
+    coef = np.stack([_lagrange_at_zero(ls[:2]) + (0.0,) * (len(ls) - 2)]
+                    + [_lagrange_at_zero(ls)] * len(pairs), axis=-1)  # (lift, channel)
+    E = jnp.sum(jnp.asarray(coef.T, dt_) * jnp.stack(samples, axis=-1), axis=-1)
+    pw = E[..., 0]
+    Dw = {ab: E[..., col[ab]] for ab in pairs}
     fp = rho * pw[..., None] * g * dV
     fv = jnp.stack([sum(Dw[min(a, b), max(a, b)] * g[..., b] for b in range(d)) for a in range(d)], axis=-1)
     fv = -rho * 2 * nu * fv * dV

@@ -224,6 +224,14 @@ def _central(c, axis, grid):
 
 def strain_rate(u, grid: Grid):
     """Rate of strain ``D = (grad u + grad u^T)/2`` at cell centres, array (d, d, *cells)."""
+    d = grid.ndim
+    D = strain_rate_pairs(u, grid)
+    return jnp.stack([jnp.stack([D[min(a, b), max(a, b)] for b in range(d)]) for a in range(d)])
+
+
+def strain_rate_pairs(u, grid: Grid):
+    """The distinct components ``D_ab``, ``a <= b``, of :func:`strain_rate`: a dict keyed by
+    ``(a, b)`` of cell arrays (no symmetric copies, for samplers that need each only once)."""
     d, h = grid.ndim, grid.h
     G = [[None] * d for _ in range(d)]
     for a in range(d):
@@ -234,7 +242,7 @@ def strain_rate(u, grid: Grid):
         for b in range(d):
             if b != a:
                 G[a][b] = _central(uc, b, grid)
-    return jnp.stack([jnp.stack([0.5 * (G[a][b] + G[b][a]) for b in range(d)]) for a in range(d)])
+    return {(a, b): G[a][a] if a == b else 0.5 * (G[a][b] + G[b][a]) for a in range(d) for b in range(a, d)}
 
 
 def _owned(un: Union, nb: int, d: int):
