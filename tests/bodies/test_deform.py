@@ -83,3 +83,32 @@ def test_fin_bounds_hold_the_fin_at_every_phase():
         assert len(inside) > 100
         assert np.all(inside >= lo) and np.all(inside <= hi)
     assert np.linalg.norm(hi - lo) < 0.75 * np.linalg.norm(np.full(3, 2 * (0.35 + 0.06)))
+
+
+def test_float32_points_stay_float32_and_match_float64():
+    """A float32 grid evaluates the fin in float32 (the windows cast the fin's leaves to the grid's
+    precision, as here; the laws' coefficients and frame follow the points), and agrees with the
+    float64 evaluation to float32 round-off, also many periods on: the clock ``omega t`` is
+    reduced modulo 2 pi in the precision of ``t`` (float64)."""
+    fin = _caudal()
+    fin32 = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float32), fin)
+    rng = np.random.default_rng(3)
+    p64 = jnp.asarray(rng.uniform([-0.01, -0.03, -0.05], [0.07, 0.03, 0.05], (500, 3)))
+    p32 = p64.astype(jnp.float32)
+    for t in (0.13, 40.13):  # 40 periods later: the same phase
+        d32, d64 = fin32.sdf(p32, t), fin.sdf(p64, t)
+        v32, v64 = fin32.velocity(p32, t), fin.velocity(p64, t)
+        assert d32.dtype == jnp.float32 and v32.dtype == jnp.float32
+        assert float(jnp.max(jnp.abs(d32 - d64))) < 1e-6  # distances ~0.05 m
+        assert float(jnp.max(jnp.abs(v32 - v64))) < 1e-5 * float(jnp.max(jnp.abs(v64)))
+    np.testing.assert_allclose(np.asarray(fin.sdf(p64, 40.13)), np.asarray(fin.sdf(p64, 0.13)), atol=1e-9)
+
+
+def test_chord_interpolation_equals_jnp_interp():
+    from finray.bodies.deform import _interp_linear
+
+    xp = jnp.array([-0.6, -0.1, 0.2, 0.65])
+    fp = jnp.array([0.06, 0.05, 0.045, 0.07])
+    x = jnp.linspace(-1.0, 1.0, 401)
+    np.testing.assert_allclose(np.asarray(_interp_linear(x, xp, fp)), np.asarray(jnp.interp(x, xp, fp)),
+                               rtol=0, atol=1e-15)

@@ -188,3 +188,15 @@ def test_coupled_step_is_differentiable_through_the_windows():
     fd = (float(energy(0.25 + eps)) - float(energy(0.25 - eps))) / (2 * eps)
     assert abs(g) > 1e-3
     assert abs(g - fd) < 1e-5 * abs(fd)
+
+
+def test_band_cells_are_the_first_true_entries():
+    """The surface-force band: the same indices as ``jnp.nonzero(size=, fill_value=0)`` per row,
+    with fewer, as many and more True entries than the static size."""
+    from finray.bodies.raster import _first_true
+
+    rng = np.random.default_rng(7)
+    mask = jnp.asarray(rng.random((3, 5000)) < np.array([[0.002], [0.01], [0.05]]))
+    for size in (1, 37, 50, 400):
+        expect = jax.vmap(lambda b: jnp.nonzero(b, size=size, fill_value=0)[0])(mask)
+        np.testing.assert_array_equal(np.asarray(_first_true(mask, size)), np.asarray(expect))
