@@ -9,6 +9,11 @@ work loads both alike. Each body is evaluated in a window of static size around 
 (``finray.bodies.window``); the window size and the static interface band are printed.
 Run: ``python benchmarks/coupled_step.py [--quick]``.
 Aim (issue 4): coupled step at most 1.3x the bare fluid step for a 10-body swimmer.
+
+``--case NAME [--set key=value ...]`` compares instead on a shipped case's own grid, bodies,
+boundary conditions and step options (its default resolution unless ``--set`` says
+otherwise, e.g. ``--case pufferfish``): there the windows cover a smaller part of the grid
+than in the two set-ups above.
 """
 
 from __future__ import annotations
@@ -78,13 +83,14 @@ def best_pair(f, g, repeats=5):
     return tf, tg
 
 
-def compare(label, model, shapes, grid, steps, dt):
-    prm = flow.params(grid, nu=1e-3)
+def compare(label, model, shapes, grid, steps, dt, prm=None, state=None, config=flow.StepConfig()):
+    prm = flow.params(grid, nu=1e-3) if prm is None else prm
     fs = flow.initial_state(grid)
-    cs = coupling.CoupledState(initial_state(model), fs)
-    plan = win.plan_windows(grid, shapes)
-    t_c, t_f = best_pair(lambda: coupling.run_coupled(cs, dt, model, shapes, grid, prm, steps, windows=plan)[0].fluid.u,
-                         lambda: flow.run_chunk(fs, dt, grid, prm, steps)[0].u)
+    cs = coupling.CoupledState(initial_state(model) if state is None else state, fs)
+    plan = win.plan_windows(grid, shapes, lift=config.lift, names=model.names)
+    t_c, t_f = best_pair(lambda: coupling.run_coupled(cs, dt, model, shapes, grid, prm, steps, config,
+                                                      windows=plan),
+                         lambda: flow.run_chunk(fs, dt, grid, prm, steps, config=config)[0].u)
     nc = grid.ncells
     print(f"{label}: windows of {' x '.join(map(str, plan.size))} cells, band {plan.band} cells per body")
     print(f"{label}: {grid.shape} = {nc:,} cells, {model.n_bodies} bodies: coupled {t_c / steps * 1e3:.2f} ms/step "
@@ -95,9 +101,22 @@ def compare(label, model, shapes, grid, steps, dt):
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--quick", action="store_true")
+    p.add_argument("--case", help="a shipped coupled case, compared on its own grid")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a case parameter")
+    p.add_argument("--steps", type=int, default=5, help="steps per timed chunk with --case")
     a = p.parse_args(argv)
     print(f"finray {finray.__version__}, jax {jax.__version__}, {jax.devices()[0].device_kind}, "
           f"{platform.machine()}, {os.cpu_count()} cores; float32 fluid")
+    if a.case:
+        from finray import cases
+
+        overrides = dict(kv.split("=", 1) for kv in a.set)
+        st = cases.get_case(a.case).build(quick=a.quick, overrides=overrides)
+        if st is None:
+            raise SystemExit(f"case {a.case!r} is not a coupled case")
+        print(f"case {a.case}: {st.config.time_scheme}, dt = {st.dt:g}")
+        compare(a.case, st.model, st.shapes, st.grid, a.steps, st.dt, st.flow, st.state, st.config)
+        return
     s = 2 if a.quick else 1
     m, sh = eel10()
     g2 = Grid((512 // s, 256 // s), 2 * s / 512, [("periodic",) * 2] * 2, origin=(-0.8, -0.5))
