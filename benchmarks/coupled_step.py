@@ -110,10 +110,17 @@ def main(argv=None):
     if a.case:
         from finray import cases
 
-        overrides = dict(kv.split("=", 1) for kv in a.set)
-        st = cases.get_case(a.case).build(quick=a.quick, overrides=overrides)
+        from finray.errors import FinrayError
+
+        bad = [kv for kv in a.set if "=" not in kv]
+        if bad:
+            p.error(f"--set expects KEY=VALUE, got {bad[0]!r}")
+        try:
+            st = cases.get_case(a.case).build(quick=a.quick, overrides=dict(kv.split("=", 1) for kv in a.set))
+        except FinrayError as e:
+            p.error(str(e))
         if st is None:
-            raise SystemExit(f"case {a.case!r} is not a coupled case")
+            p.error(f"case {a.case!r} is not a coupled case")
         print(f"case {a.case}: {st.config.time_scheme}, dt = {st.dt:g}")
         compare(a.case, st.model, st.shapes, st.grid, a.steps, st.dt, st.flow, st.state, st.config)
         return

@@ -98,3 +98,20 @@ def test_bad_run_options_give_one_line_errors(option, message, tmp_path):
     r = _run("run", "three-link", "--quick", "--quiet", "--out", str(tmp_path), *option)
     assert r.returncode == 2, r.stderr
     assert message in r.stderr and "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("args, says", [
+    (["--case", "no-such-case"], "unknown case 'no-such-case'"),
+    (["--case", "cylinder-re40"], "not a coupled case"),
+    (["--case", "pufferfish", "--set", "domain.h"], "--set expects KEY=VALUE, got 'domain.h'"),
+])
+def test_coupled_step_benchmark_case_option_bad_input(args, says):
+    """``benchmarks/coupled_step.py --case``: a bad case name, a case without bodies or a
+    malformed ``--set`` stops with one line naming it, before anything is compiled."""
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "coupled_step.py"
+    r = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert says in r.stderr
+    assert "Traceback" not in r.stderr

@@ -360,12 +360,6 @@ def _bilinear(F, coords, shape):
     return out
 
 
-def _lagrange_at_zero(lift):
-    """Weights of :func:`finray.fluid.immersed.extrapolate_to_surface`: the value at 0 of the
-    polynomial through samples at ``lift`` is ``sum_i w_i s_i``."""
-    return tuple(float(np.prod([lj / (lj - li) for j, lj in enumerate(lift) if j != i])) for i, li in enumerate(lift))
-
-
 def window_surface_forces(u, p, grid: Grid, plan: win.WindowPlan, bw: BodyWindows, un: immersed.Union,
                           nu, rho=1.0, lift=(2.0, 3.0)):
     """Pressure and viscous force and moment (about each body origin) per body, in windows.
@@ -411,8 +405,8 @@ def window_surface_forces(u, p, grid: Grid, plan: win.WindowPlan, bw: BodyWindow
     # extrapolated to the surface: the pressure linearly through the first two samples, the
     # rate of strain quadratically through all (one weighted sum over the stacked samples, with
     # a weight table per channel, in place of one extrapolation per channel)
-    coef = np.stack([_lagrange_at_zero(ls[:2]) + (0.0,) * (len(ls) - 2)]
-                    + [_lagrange_at_zero(ls)] * len(pairs), axis=-1)  # (lift, channel)
+    coef = np.stack([immersed.extrapolation_weights(ls[:2]) + (0.0,) * (len(ls) - 2)]
+                    + [immersed.extrapolation_weights(ls)] * len(pairs), axis=-1)  # (lift, channel)
     E = jnp.sum(jnp.asarray(coef.T, dt_) * jnp.stack(samples, axis=-1), axis=-1)
     pw = E[..., 0]
     Dw = {ab: E[..., col[ab]] for ab in pairs}

@@ -24,7 +24,7 @@ from finray.fluid.grid import FluidError, Grid, _take, cell_average, divergence,
 
 __all__ = [
     "Bodies", "Forces", "mask_from_sdf", "rigid_velocity", "make_bodies", "validate_bodies",
-    "union", "penalize", "divergence_source", "surface_forces", "lift_points", "extrapolate_to_surface",
+    "union", "penalize", "divergence_source", "surface_forces", "lift_points", "extrapolation_weights", "extrapolate_to_surface",
     "penalty_forces",
 ]
 
@@ -265,17 +265,17 @@ def lift_points(lift) -> tuple:
     return ls[:3]
 
 
+def extrapolation_weights(lift) -> tuple:
+    """Lagrange weights ``w_i`` with ``sum_i w_i s_i`` the value at distance 0 of the polynomial
+    through samples ``s_i`` taken at the distances ``lift`` (degree ``len(lift) - 1``)."""
+    return tuple(float(np.prod([lj / (lj - li) for j, lj in enumerate(lift) if j != i]))
+                 for i, li in enumerate(lift))
+
+
 def extrapolate_to_surface(samples, lift):
     """Value at distance 0 of the polynomial through ``samples`` taken at the distances ``lift``
-    (Lagrange extrapolation; degree ``len(lift) - 1``)."""
-    out = 0.0
-    for i, (s, li) in enumerate(zip(samples, lift)):
-        w = 1.0
-        for j, lj in enumerate(lift):
-            if j != i:
-                w *= lj / (lj - li)
-        out = out + w * s
-    return out
+    (Lagrange extrapolation, :func:`extrapolation_weights`)."""
+    return sum(w * s for w, s in zip(extrapolation_weights(lift), samples))
 
 
 def surface_forces(u, p, bodies: Bodies, un: Union, grid: Grid, nu, rho=1.0, lift=(2.0, 3.0)):

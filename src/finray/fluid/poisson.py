@@ -178,9 +178,10 @@ def _subsets(axes):
 
 
 def _along(v, a, d):
+    """A vector ``v`` (NumPy or JAX) shaped to broadcast along axis ``a`` of ``d``."""
     shp = [1] * d
     shp[a] = -1
-    return np.reshape(v, shp)
+    return v.reshape(shp)
 
 
 def _negate_index(y, axis):
@@ -228,7 +229,7 @@ def _solve_spectral(f: jax.Array, grid: Grid) -> jax.Array:
     mak = [a for a in range(d) if kinds[a] in ("dct2", "dst2")]
     ffts = [a for a in range(d) if kinds[a] not in ("dct4", "dst4")]
     # DST-II axes: the DCT-II of the (-1)^n-modulated samples, modulated again on the way out
-    sign = {a: jnp.asarray(_along((-1.0) ** np.arange(shape[a]), a, d), dtype) for a in mak if kinds[a] == "dst2"}
+    sign = {a: _along(_alternating(shape[a], dtype), a, d) for a in mak if kinds[a] == "dst2"}
     x = f
     for a in mak:
         x = _makhoul_order(x * sign[a] if a in sign else x, a)
