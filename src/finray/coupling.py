@@ -299,7 +299,7 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
         v, _ = immersed.penalize(v, un, dtf, config.lam)
         v, phi = pressure_projection(v, grid, target, config.refine)
         dv = flow.divergence(v, grid)
-        divs.append(jnp.max(jnp.abs(dv - target)))
+        divs.append(flow._max_magnitude(dv - target))
         phis.append(phi)
         t_prev = t_i
     n = len(a_s)

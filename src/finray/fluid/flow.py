@@ -212,13 +212,18 @@ def momentum_rhs(u, grid: Grid, t, nu, frame_velocity, scheme: str = "quick"):
         ua = u[a]
         tend = jnp.zeros_like(ua)
         for b in range(d):
-            P = pad_component(ua, a, b, grid, t, ng=2)
+            # one direction's padded copies are made after the previous direction's share of
+            # the tendency, so that only they are alive (XLA keeps all of a component's copies
+            # otherwise: a 3D chunk needed 24 more bytes per cell, docs/fluid.md); ``ub`` is the
+            # transport component, padded below
+            ua_b, ub = (ua, u[b]) if b == 0 else _after((ua, u[b]), tend)
+            P = pad_component(ua_b, a, b, grid, t, ng=2)
             L = P.shape[b]
             qm1, q0, q1, q2 = (_take(P, b, k, L - 3 + k) for k in range(4))
             if b == a:
                 vel = 0.5 * (q0 + q1) - frame_velocity[a]
             else:
-                Q = pad_component(u[b], b, a, grid, t, ng=1)
+                Q = pad_component(ub, b, a, grid, t, ng=1)
                 m = ua.shape[a]
                 vb = 0.5 * (_take(Q, a, 0, m) + _take(Q, a, 1, m + 1))
                 if grid.is_periodic(b):
@@ -244,6 +249,17 @@ def momentum_rhs(u, grid: Grid, t, nu, frame_velocity, scheme: str = "quick"):
 
 def _max_abs(u):
     return jnp.max(jnp.stack([jnp.max(jnp.abs(c)) for c in u]))
+
+
+def _max_magnitude(x):
+    """``max |x|`` as ``max(max x, -min x)``.
+
+    Written as ``max(abs(x))`` over the divergence, XLA's CPU backend hands the reduction its
+    operands as materialised slices of every face component (six full-size copies in 3D, 24 bytes
+    per cell at the peak of a step); with two reductions of the one stencil result it stores that
+    result once (4 bytes per cell; docs/fluid.md).
+    """
+    return jnp.maximum(jnp.max(x), -jnp.min(x))
 
 
 def step(state: FlowState, dt, grid: Grid, prm: FlowParams, bodies: immersed.Bodies | None = None,
@@ -273,7 +289,7 @@ def step(state: FlowState, dt, grid: Grid, prm: FlowParams, bodies: immersed.Bod
             incs.append(inc)
         v, phi = pressure_projection(v, grid, target, config.refine)
         dv = divergence(v, grid)
-        divs.append(jnp.max(jnp.abs(dv if target is None else dv - target)))
+        divs.append(_max_magnitude(dv if target is None else dv - target))
         phis.append(phi)
         t_prev = t_i
     n = len(a_s)
