@@ -214,7 +214,7 @@ def momentum_rhs(u, grid: Grid, t, nu, frame_velocity, scheme: str = "quick"):
         for b in range(d):
             # one direction's padded copies are made after the previous direction's share of
             # the tendency, so that only they are alive (XLA keeps all of a component's copies
-            # otherwise: a 3D chunk needed 24 more bytes per cell, docs/fluid.md); ``ub`` is the
+            # otherwise: a 3D chunk needed 20 to 32 more bytes per cell, docs/fluid.md); ``ub`` is the
             # transport component, padded below
             ua_b, ub = (ua, u[b]) if b == 0 else _after((ua, u[b]), tend)
             P = pad_component(ua_b, a, b, grid, t, ng=2)
