@@ -129,12 +129,22 @@ def _ang_terms(a: int, d: int):
 
 def face_weights(grid: Grid, plan, bw, rho):
     """Per face component ``a``: the weights ``W = rho h^d chi_face`` (nb, *window) on the faces
-    each body owns and the arms ``x - p`` from its origin (one array per axis), in float64."""
+    each body owns and the arms ``x - p`` from its origin (one array per axis), in the grid's
+    precision (the sums over the windows of :func:`grid_inertia` and :func:`window_momentum`
+    accumulate in float64): on a float32 grid the window products are float32, as the fluid
+    velocity they weigh, at half the memory traffic of float64 products."""
     out = []
+    dt_ = grid.dtype
     for a in range(grid.ndim):
-        W = jnp.where(bw.own_face[a], jnp.asarray(rho, float) * grid.h ** grid.ndim * bw.chi_face[a].astype(float), 0.0)
-        out.append((W, window_arms(grid, plan, bw, a, dtype=float)))
+        W = jnp.where(bw.own_face[a], (jnp.asarray(rho, float) * grid.h ** grid.ndim).astype(dt_)
+                      * bw.chi_face[a].astype(dt_), jnp.zeros((), dt_))
+        out.append((W, window_arms(grid, plan, bw, a, dtype=dt_)))
     return tuple(out)
+
+
+def _window_sum(x, axes):
+    """Sum over the window axes, accumulated in float64 whatever the precision of ``x``."""
+    return jnp.sum(x, axis=axes, dtype=float)
 
 
 def _to_body_axes(model: Model, shaped, poses, mats=None, vecs=None):
@@ -164,16 +174,16 @@ def grid_inertia(model: Model, shaped: Sequence[int], grid: Grid, weights, poses
         W, r = weights[a]
         ang = _ang_terms(a, d)
         la = na + a
-        I[la][la] = I[la][la] + jnp.sum(W, axis=axes)
+        I[la][la] = I[la][la] + _window_sum(W, axes)
         for i, ti in enumerate(ang):
             if ti is None:
                 continue
-            s1 = ti[0] * jnp.sum(W * r[ti[1]], axis=axes)
+            s1 = ti[0] * _window_sum(W * r[ti[1]], axes)
             I[i][la] = I[i][la] + s1
             I[la][i] = I[la][i] + s1
             for j, tj in enumerate(ang):
                 if tj is not None and j >= i:
-                    s2 = ti[0] * tj[0] * jnp.sum(W * r[ti[1]] * r[tj[1]], axis=axes)
+                    s2 = ti[0] * tj[0] * _window_sum(W * r[ti[1]] * r[tj[1]], axes)
                     I[i][j] = I[i][j] + s2
                     if j != i:
                         I[j][i] = I[j][i] + s2
@@ -190,8 +200,8 @@ def grid_momentum(model: Model, shaped: Sequence[int], grid: Grid, plan, bw, wei
     """
     rel = []
     for a in range(grid.ndim):
-        ra = win.take(win.extend(u[a], grid, plan), plan.size, bw.place).astype(float)
-        rel.append(ra if bw.deformation is None else ra - bw.deformation[a].astype(float))
+        ra = win.take(win.extend(u[a], grid, plan), plan.size, bw.place)
+        rel.append(ra if bw.deformation is None else ra - bw.deformation[a])
     return window_momentum(model, shaped, weights, rel, poses)
 
 
@@ -205,10 +215,10 @@ def window_momentum(model: Model, shaped: Sequence[int], weights, rel, poses):
     for a in range(d):
         W, r = weights[a]
         m = W * rel[a]
-        H[na + a] = H[na + a] + jnp.sum(m, axis=axes)
+        H[na + a] = H[na + a] + _window_sum(m, axes)
         for i, ti in enumerate(_ang_terms(a, d)):
             if ti is not None:
-                H[i] = H[i] + ti[0] * jnp.sum(m * r[ti[1]], axis=axes)
+                H[i] = H[i] + ti[0] * _window_sum(m * r[ti[1]], axes)
     nb = len(shaped)
     vecs = jnp.stack([jnp.broadcast_to(jnp.asarray(x, float), (nb,)) for x in H], -1)
     return _to_body_axes(model, shaped, poses, vecs=vecs)
@@ -313,7 +323,7 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
     # with P the mask momentum (rigid + deformation); power.momentum_exchange_force differentiates
     P_body = jax.vmap(spatial.mv)(IW, proj.twists)
     if bw.deformation is not None:  # plus the deformation momentum of deforming bodies
-        P_body = P_body + window_momentum(model, shaped, weights, [x.astype(float) for x in bw.deformation], poses)
+        P_body = P_body + window_momentum(model, shaped, weights, bw.deformation, poses)
     J = sum(w[i] * stage_impulse[i] for i in range(n))
     R = kin.poses[idx, :d, :d]
     na = model.nv - d

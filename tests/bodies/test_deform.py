@@ -112,3 +112,19 @@ def test_chord_interpolation_equals_jnp_interp():
     x = jnp.linspace(-1.0, 1.0, 401)
     np.testing.assert_allclose(np.asarray(_interp_linear(x, xp, fp)), np.asarray(jnp.interp(x, xp, fp)),
                                rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("axis", ["z", "x"])
+def test_sdf_and_velocity_together_equal_each_alone(axis):
+    """The shared evaluation the windowed masks use gives the same distance and velocity as the
+    two methods called separately, at float64 and float32 points."""
+    fin = _caudal(axis)
+    rng = np.random.default_rng(1)
+    for dtype in (jnp.float64, jnp.float32):
+        p = jnp.asarray(rng.uniform(-0.07, 0.07, (500, 3)), dtype)
+        for t in (0.0, 0.37, 12.9):
+            phi, u = fin.sdf_and_velocity(p, t)
+            phi1, u1 = fin.sdf(p, t), fin.velocity(p, t)
+            assert phi.dtype == phi1.dtype and u.dtype == u1.dtype
+            np.testing.assert_array_equal(np.asarray(phi), np.asarray(phi1))
+            np.testing.assert_array_equal(np.asarray(u), np.asarray(u1))

@@ -96,13 +96,11 @@ def owner_velocity(grid: Grid, shapes: Sequence, un: immersed.Union, poses, twis
             rig = V[o, a] + W[o, b_] * r[e_] - W[o, e_] * r[b_]
         dfm = jnp.zeros_like(rig)
         for k, j in enumerate(shaped):
-            vel = getattr(shapes[j], "velocity", None)
-            if vel is None:
+            if getattr(shapes[j], "velocity", None) is None:
                 continue
-            T = poses[j]
-            u_body = vel(_to_body(x, T, d), t)
-            u_world = jnp.einsum("j,...j->...", T[a, :d], u_body)  # row a of R
-            dfm = jnp.where(o == k, u_world, dfm)
+            T = poses[j]  # the deformation velocity at the cells, averaged to the faces (as the masks)
+            u_cell = deformation_world(shapes[j], _to_body(grid.cell_centers(), T, d), T, t, d, grid.dtype)[a]
+            dfm = jnp.where(o == k, face_average(u_cell, a, grid), dfm)
         us.append((rig + dfm).astype(grid.dtype))
         ud.append(dfm.astype(grid.dtype))
     return tuple(us), tuple(ud)
@@ -195,39 +193,52 @@ def window_masks(grid: Grid, plan: win.WindowPlan, shapes: Sequence, poses, t, w
     Pg = P.astype(grid.dtype)
     W = (nb,) + tuple(plan.size)
     xc = [jnp.broadcast_to(x, W) for x in win.cell_coords(grid, plan.size, pl)]
-    xf = [[jnp.broadcast_to(x, W) for x in win.face_coords(grid, plan.size, pl, a)] for a in range(d)]
     chis, defs = [], []
     deforming = any(getattr(x, "velocity", None) is not None for x in sh)
     for g in plan.groups:
         idx = np.asarray(g)
         (stacked, tree), Tg = _stack_group(sh, g, grid.dtype), Pg[idx]
+        moving = deforming and getattr(sh[g[0]], "velocity", None) is not None
 
-        def mask(leaves, T, *x, tree=tree):
+        def mask(leaves, T, *x, tree=tree, moving=moving):
             shape = tree.unflatten(leaves)
-            return immersed.mask_from_sdf(_sdf(shape, _to_body(x, T, d), t), grid.h, width, grid.dtype,
-                                          shift=shift)
+            q = _to_body(x, T, d)
+            both = getattr(shape, "sdf_and_velocity", None) if moving else None
+            if both is not None:  # one evaluation of the body's map for both
+                phi, u_body = both(q, t)
+            else:
+                phi, u_body = _sdf(shape, q, t), shape.velocity(q, t) if moving else None
+            chi = immersed.mask_from_sdf(phi, grid.h, width, grid.dtype, shift=shift)
+            # the deformation velocity at the same cell centres, in world axes
+            return chi, None if u_body is None else _world(u_body, T, d, grid.dtype)
 
-        chis.append(jax.vmap(mask)(stacked, Tg, *[x[idx] for x in xc]))
-        if not deforming:
-            continue
-        if getattr(sh[g[0]], "velocity", None) is None:
-            defs.append(tuple(jnp.zeros((len(g),) + tuple(plan.size), grid.dtype) for _ in range(d)))
-            continue
-
-        def deformation(a, leaves, T, *x, tree=tree):
-            u_body = tree.unflatten(leaves).velocity(_to_body(x, T, d), t)
-            return jnp.einsum("j,...j->...", T[a, :d], u_body).astype(grid.dtype)  # row a of R
-
-        defs.append(tuple(jax.vmap(partial(deformation, a))(stacked, Tg, *[x[idx] for x in xf[a]])
-                          for a in range(d)))
+        c, u = jax.vmap(mask)(stacked, Tg, *[x[idx] for x in xc])
+        chis.append(c)
+        if deforming:
+            defs.append(u if moving else jnp.zeros((len(g), d) + tuple(plan.size), grid.dtype))
     chi = _regroup(chis, plan.groups, nb)
-    dfm = None if not deforming else tuple(_regroup([q[a] for q in defs], plan.groups, nb) for a in range(d))
+    uc = None if not deforming else _regroup(defs, plan.groups, nb)
     # the masks are read by the face masks, the union and the window sums: the barrier keeps the
     # union's window updates in place instead of fused with the distance function (3D body + fin,
     # 96 x 48 x 48: about 3 ms per step less)
-    chi, dfm = jax.lax.optimization_barrier((chi, dfm))
+    chi, uc = jax.lax.optimization_barrier((chi, uc))
     faces = tuple(0.5 * (chi + _shift_low(chi, a)) for a in range(d))
+    dfm = None if uc is None else tuple(0.5 * (uc[:, a] + _shift_low(uc[:, a], a)) for a in range(d))
     return BodyWindows(pl, po, chi, faces, dfm, None, None, P[:, :d, d], win.edge_max(chi))
+
+
+def deformation_world(shape, q, T, t, d: int, dtype):
+    """Deformation velocity (d, ...) in world axes of a deforming ``shape`` at body-frame points
+    ``q`` (..., d): ``R u_body(q, t)``. The solid velocity's deformation part is evaluated at the
+    cell centres and averaged to the faces, as the masks are (a second-order interpolation of a
+    smooth field; one evaluation of the body's map per cell instead of one per face
+    component)."""
+    return _world(shape.velocity(q, t), T, d, dtype)
+
+
+def _world(u_body, T, d: int, dtype):
+    """Body-axes vectors (..., d) to world axes, stacked (d, ...): ``R u``."""
+    return jnp.stack([jnp.einsum("j,...j->...", T[a, :d], u_body) for a in range(d)]).astype(dtype)
 
 
 def window_union(grid: Grid, plan: win.WindowPlan, bw: BodyWindows):
@@ -237,7 +248,7 @@ def window_union(grid: Grid, plan: win.WindowPlan, bw: BodyWindows):
     accumulated window by window. Returns ``(Union, BodyWindows)`` with ``own``/``own_face``.
     """
     d, nb = grid.ndim, plan.count
-    ids = jnp.arange(nb).reshape((nb,) + (1,) * d)
+    ids = jnp.arange(nb, dtype=jnp.int32).reshape((nb,) + (1,) * d)  # the owners' dtype (fold_max)
 
     def union(w, shape):
         buf = win.zeros_buffer(shape, grid, plan, grid.dtype, channels=2)
@@ -326,10 +337,12 @@ def _window_grid(grid: Grid, size) -> Grid:
     return Grid(size, grid.h, bcs, origin=(0.0,) * grid.ndim, dtype=grid.dtype)
 
 
-def _first_true(mask, size: int):
+def _first_true(mask, size: int, with_count: bool = False):
     """Indices of the first ``size`` True entries of each row of ``mask`` (nb, n), padded with
     0 (``jnp.nonzero(size=, fill_value=0)`` per row): a running count, blocked so that the
-    scan is short, and a binary search for each rank (about half the cost of ``nonzero``)."""
+    scan is short, and a binary search for each rank (about half the cost of ``nonzero``).
+    ``with_count``: also the number of True entries per row (the running count's last entry,
+    so that no second pass over ``mask`` counts them)."""
     nb, n = mask.shape
     B = 512
     m = -(-n // B)
@@ -339,7 +352,8 @@ def _first_true(mask, size: int):
     count = (inner + (jnp.cumsum(last, axis=1) - last)[:, :, None]).reshape(nb, m * B)
     rank = jnp.arange(1, size + 1, dtype=jnp.int32)
     i = jax.vmap(lambda c: jnp.searchsorted(c, rank, side="left", method="scan_unrolled"))(count)
-    return jnp.where(i < n, i, 0).astype(jnp.int32)
+    i = jnp.where(i < n, i, 0).astype(jnp.int32)
+    return (i, count[:, -1]) if with_count else i
 
 
 def _bilinear(F, coords, shape):
@@ -392,9 +406,9 @@ def window_surface_forces(u, p, grid: Grid, plan: win.WindowPlan, bw: BodyWindow
     gchi = jnp.stack(grads, axis=-1).reshape(nb, -1, d)
     band = bw.own.reshape(nb, -1) & (sum(x * x for x in grads).reshape(nb, -1) > 0)
     K = plan.band
-    cells = _first_true(band, K)
+    cells, count = _first_true(band, K, with_count=True)
     valid = jnp.take_along_axis(band, cells, axis=1).astype(dt_)  # fill entries: the corner, never owned
-    excess = jnp.maximum(jnp.sum(band, axis=1) - K, 0)
+    excess = jnp.maximum(count - K, 0)
     g = jnp.take_along_axis(gchi, cells[..., None], axis=1)
     norm = jnp.sqrt(jnp.sum(g ** 2, axis=-1, keepdims=True))
     n = -g / jnp.where(norm > 0, norm, 1.0)
