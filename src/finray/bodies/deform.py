@@ -170,18 +170,18 @@ class FinRays:
         return a, x1, x2, s, self.ray_angle(a, s)
 
     def sdf(self, p, t=0.0):
-        return self._sdf(self._coords(p), self._clock(p, t))
+        return self._sdf(self._coords(p), t)
 
     def sdf_and_velocity(self, p, t=0.0):
-        """:meth:`sdf` and :meth:`velocity` at the same points, sharing the ray angles and the
-        laws' values (one ``arctan2`` per point instead of two)."""
-        coords, clock = self._coords(p), self._clock(p, t)
-        return self._sdf(coords, clock), self._velocity(p, coords[4], clock)
+        """:meth:`sdf` and :meth:`velocity` at the same points, sharing the ray angles (one
+        ``arctan2`` per point instead of two)."""
+        coords = self._coords(p)
+        return self._sdf(coords, t), self._velocity(p, coords[4], t)
 
-    def _sdf(self, coords, clock):
+    def _sdf(self, coords, t):
         a, x1, x2, s, theta = coords
         rho = jnp.sqrt(a * a + s * s)
-        ph = self.amplitude(theta) * jnp.sin(clock + self.phase(theta))
+        ph = self.phi(theta, t)
         c, sn = jnp.cos(ph), jnp.sin(ph)
         # with beta the point's angle about the base axis (0 on the axis itself):
         # s cos(beta - phi) and s sin(beta - phi), without computing beta
@@ -195,13 +195,11 @@ class FinRays:
 
     def velocity(self, p, t=0.0):
         """Deformation velocity ``phi_dot(theta(p), t) k x p`` in the fin frame."""
-        return self._velocity(p, self._coords(p)[4], self._clock(p, t))
+        return self._velocity(p, self._coords(p)[4], t)
 
-    def _velocity(self, p, theta, clock):
+    def _velocity(self, p, theta, t):
         k, _, _ = self._frame(_real_dtype(p))
-        omega = jnp.asarray(self.omega, _real_dtype(theta))
-        phi_dot = self.amplitude(theta) * omega * jnp.cos(clock + self.phase(theta))
-        return phi_dot[..., None] * jnp.cross(k, p)
+        return self.phi_dot(theta, t)[..., None] * jnp.cross(k, p)
 
     def mean_angular_velocity(self, t, n: int = 64):
         """Ray-averaged ``phi_dot`` (for the fin input power of eq. 34)."""

@@ -84,6 +84,11 @@ def owner_velocity(grid: Grid, shapes: Sequence, un: immersed.Union, poses, twis
     P = jnp.stack([poses[j][:d, d] for j in shaped])  # (nb, d)
     W = jnp.stack([twists[j][:na] for j in shaped])  # (nb, na)
     V = jnp.stack([twists[j][na:] for j in shaped])  # (nb, d)
+    # the deformation velocity at the cells (all components, once per deforming body), averaged
+    # to the faces below as the masks are
+    u_cells = {k: deformation_world(shapes[j], _to_body(grid.cell_centers(), poses[j], d), poses[j], t, d,
+                                    grid.dtype)
+               for k, j in enumerate(shaped) if getattr(shapes[j], "velocity", None) is not None}
     us, ud = [], []
     for a in range(d):
         x = grid.face_centers(a)
@@ -95,12 +100,8 @@ def owner_velocity(grid: Grid, shapes: Sequence, un: immersed.Union, poses, twis
             b_, e_ = (a + 1) % 3, (a + 2) % 3
             rig = V[o, a] + W[o, b_] * r[e_] - W[o, e_] * r[b_]
         dfm = jnp.zeros_like(rig)
-        for k, j in enumerate(shaped):
-            if getattr(shapes[j], "velocity", None) is None:
-                continue
-            T = poses[j]  # the deformation velocity at the cells, averaged to the faces (as the masks)
-            u_cell = deformation_world(shapes[j], _to_body(grid.cell_centers(), T, d), T, t, d, grid.dtype)[a]
-            dfm = jnp.where(o == k, face_average(u_cell, a, grid), dfm)
+        for k, uc in u_cells.items():
+            dfm = jnp.where(o == k, face_average(uc[a], a, grid), dfm)
         us.append((rig + dfm).astype(grid.dtype))
         ud.append(dfm.astype(grid.dtype))
     return tuple(us), tuple(ud)
