@@ -5,7 +5,8 @@ fluid step on the same grid, in 2D and 3D.
 on 512 x 256 cells; 3D: an ellipsoidal body with a deforming caudal fin on 96 x 48 x 48
 cells. Times are the best of a few repeats of a jit-compiled ``lax.scan`` chunk, divided
 by the number of steps; the two are timed alternately, so that a machine shared with other
-work loads both alike. Each body is evaluated in a window of static size around it
+work loads both alike, and the ratio is also given pair by pair (median and range), which a
+load that changes between pairs disturbs less than the ratio of the best times. Each body is evaluated in a window of static size around it
 (``finray.bodies.window``); the window size and the static interface band are printed.
 Run: ``python benchmarks/coupled_step.py [--quick]``.
 Aim (issue 4): coupled step at most 1.3x the bare fluid step for a 10-body swimmer.
@@ -73,29 +74,34 @@ def best(fn, repeats=3):
 
 
 def best_pair(f, g, repeats=5):
-    """Best times of ``f`` and ``g``, run alternately."""
+    """Best times of ``f`` and ``g``, run alternately, and the ratio ``f/g`` of each pair."""
     jax.block_until_ready(f())
     jax.block_until_ready(g())
     tf = tg = math.inf
+    ratios = []
     for _ in range(repeats):
-        tf = min(tf, best(f, 1))
-        tg = min(tg, best(g, 1))
-    return tf, tg
+        a, b = best(f, 1), best(g, 1)
+        tf, tg = min(tf, a), min(tg, b)
+        ratios.append(a / b)
+    return tf, tg, ratios
 
 
-def compare(label, model, shapes, grid, steps, dt, prm=None, state=None, config=flow.StepConfig()):
+def compare(label, model, shapes, grid, steps, dt, prm=None, state=None, config=flow.StepConfig(), repeats=5):
     prm = flow.params(grid, nu=1e-3) if prm is None else prm
     fs = flow.initial_state(grid)
     cs = coupling.CoupledState(initial_state(model) if state is None else state, fs)
     plan = win.plan_windows(grid, shapes, lift=config.lift, names=model.names)
-    t_c, t_f = best_pair(lambda: coupling.run_coupled(cs, dt, model, shapes, grid, prm, steps, config,
-                                                      windows=plan),
-                         lambda: flow.run_chunk(fs, dt, grid, prm, steps, config=config)[0].u)
+    t_c, t_f, ratios = best_pair(lambda: coupling.run_coupled(cs, dt, model, shapes, grid, prm, steps, config,
+                                                              windows=plan),
+                                 lambda: flow.run_chunk(fs, dt, grid, prm, steps, config=config)[0].u, repeats)
     nc = grid.ncells
+    r = sorted(ratios)
+    median = 0.5 * (r[(len(r) - 1) // 2] + r[len(r) // 2])
     print(f"{label}: windows of {' x '.join(map(str, plan.size))} cells, band {plan.band} cells per body")
     print(f"{label}: {grid.shape} = {nc:,} cells, {model.n_bodies} bodies: coupled {t_c / steps * 1e3:.2f} ms/step "
           f"({t_c / steps / nc * 1e9:.0f} ns/cell/step), bare fluid {t_f / steps * 1e3:.2f} ms/step "
-          f"({t_f / steps / nc * 1e9:.0f} ns/cell/step); ratio {t_c / t_f:.2f}x")
+          f"({t_f / steps / nc * 1e9:.0f} ns/cell/step); ratio {t_c / t_f:.2f}x "
+          f"(of the best times; pair by pair, median {median:.2f}x, {r[0]:.2f}-{r[-1]:.2f}x over {len(r)} pairs)")
 
 
 def main(argv=None):
@@ -104,6 +110,7 @@ def main(argv=None):
     p.add_argument("--case", help="a shipped coupled case, compared on its own grid")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a case parameter")
     p.add_argument("--steps", type=int, default=5, help="steps per timed chunk with --case")
+    p.add_argument("--repeats", type=int, default=5, help="timed pairs (coupled, bare) per set-up")
     a = p.parse_args(argv)
     print(f"finray {finray.__version__}, jax {jax.__version__}, {jax.devices()[0].device_kind}, "
           f"{platform.machine()}, {os.cpu_count()} cores; float32 fluid")
@@ -122,15 +129,15 @@ def main(argv=None):
         if st is None:
             p.error(f"case {a.case!r} is not a coupled case")
         print(f"case {a.case}: {st.config.time_scheme}, dt = {st.dt:g}")
-        compare(a.case, st.model, st.shapes, st.grid, a.steps, st.dt, st.flow, st.state, st.config)
+        compare(a.case, st.model, st.shapes, st.grid, a.steps, st.dt, st.flow, st.state, st.config, a.repeats)
         return
     s = 2 if a.quick else 1
     m, sh = eel10()
     g2 = Grid((512 // s, 256 // s), 2 * s / 512, [("periodic",) * 2] * 2, origin=(-0.8, -0.5))
-    compare("2D eel", m, sh, g2, 10, 1e-3)
+    compare("2D eel", m, sh, g2, 10, 1e-3, repeats=a.repeats)
     m3, sh3 = fin3d()
     g3 = Grid((96 // s, 48 // s, 48 // s), 2.4 * s / 96, [("periodic",) * 2] * 3, origin=(-1.6, -0.6, -0.6))
-    compare("3D fin", m3, sh3, g3, 5, 1e-3)
+    compare("3D fin", m3, sh3, g3, 5, 1e-3, repeats=a.repeats)
 
 
 if __name__ == "__main__":

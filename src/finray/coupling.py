@@ -38,8 +38,8 @@ import numpy as np
 
 from finray.bodies import window as win
 from finray.bodies.raster import (body_masks, divergence_target, owner_velocity, union_of, window_arms,
-                                  window_divergence_target, window_masks, window_solid_velocity,
-                                  window_surface_forces, window_union)
+                                  window_divergence_target, window_faces, window_masks, window_owned_velocity,
+                                  window_penalize, window_solid_velocity, window_surface_forces, window_union)
 from finray.fluid import flow, immersed
 from finray.fluid.grid import Grid
 from finray.fluid.poisson import pressure_projection
@@ -221,11 +221,14 @@ def grid_momentum(model: Model, shaped: Sequence[int], grid: Grid, plan, bw, wei
     ``u`` a full-grid face velocity tuple (lab frame); sums over the faces each body owns in
     its window, with the weights of :func:`grid_inertia`.
     """
-    rel = []
-    for a in range(grid.ndim):
-        ra = win.take(win.extend(u[a], grid, plan), plan.size, bw.place)
-        rel.append(ra if bw.deformation is None else ra - bw.deformation[a])
-    return window_momentum(model, shaped, weights, rel, poses)
+    return window_momentum(model, shaped, weights, _relative(bw, window_faces(grid, plan, bw, u)), poses)
+
+
+def _relative(bw, u_windows):
+    """Window face velocities relative to the deformation velocity (``u - u_def``)."""
+    if bw.deformation is None:
+        return u_windows
+    return tuple(x - dfm for x, dfm in zip(u_windows, bw.deformation))
 
 
 def window_momentum(model: Model, shaped: Sequence[int], weights, rel, poses):
@@ -313,7 +316,8 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
         v = tuple(a_s[i] * x0 + b_s[i] * (x + dtf * r) for x0, x, r in zip(u0, v, R))
         t_i = t0 + c_s[i] * dtf
         v = flow.set_boundary_faces(v, grid, t_i)
-        h = grid_momentum(model, shaped, grid, plan, bw, weights, v, poses)
+        vw = window_faces(grid, plan, bw, v)  # read once: the mask momentum and the penalisation
+        h = window_momentum(model, shaped, weights, _relative(bw, vw), poses)
         # the body velocity this stage's mask momentum refers to: the same Runge-Kutta
         # combination of the step-start and previous-stage velocities (density correction);
         # external impulses (springs, gravity, torque laws) enter each stage like a body
@@ -327,9 +331,10 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
         # reactions otherwise), the non-fluid part of the mask momentum's change
         stage_impulse.append(jax.vmap(spatial.mv)(IW, proj.twists) - h)
         twists = jax.vmap(lambda T, v: spatial.world_axes_transform(T[:d, :d]) @ v)(kin.poses[idx], proj.twists[idx])
-        un = un._replace(us_face=window_solid_velocity(grid, plan, bw, twists, [w[1] for w in weights]))
+        owned = window_owned_velocity(grid, plan, bw, twists, [w[1] for w in weights])
+        un = un._replace(us_face=window_solid_velocity(grid, plan, bw, twists, owned=owned))
         target = window_divergence_target(grid, plan, bw, un)
-        v, _ = immersed.penalize(v, un, dtf, config.lam)
+        v = window_penalize(v, grid, plan, bw, vw, owned, dtf, config.lam)
         v, phi = pressure_projection(v, grid, target, config.refine)
         dv = flow.divergence(v, grid)
         divs.append(flow._max_magnitude(dv - target))

@@ -3,6 +3,7 @@ and surface forces as the full-grid evaluation; periodic wrap; errors; different
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import jax
@@ -68,9 +69,10 @@ def _cases():
 
 @pytest.mark.parametrize("case", range(3), ids=lambda i: ["eel", "three-link", "fin3d"][i])
 def test_windows_reproduce_the_full_grid_union_velocity_and_source(case):
-    """Union mask, ownership, union solid velocity and Poisson source from the windows equal the
-    full-grid evaluation (``body_masks``, ``union_of``, ``owner_velocity``, ``divergence_target``)
-    to round-off (1e-12) wherever a body is (ownership compared where the mask is positive)."""
+    """Union mask, ownership, union solid velocity, Poisson source and penalisation from the
+    windows equal the full-grid evaluation (``body_masks``, ``union_of``, ``owner_velocity``,
+    ``divergence_target``, ``immersed.penalize``) to round-off (1e-12) wherever a body is
+    (ownership compared where the mask is positive)."""
     _, model, shapes, grid, t = _cases()[case]
     s = impose_prescribed(model, initial_state(model)._replace(t=jnp.asarray(t)))[0]
     # give the base a twist, so that the rigid part of the solid velocity is exercised
@@ -98,6 +100,16 @@ def test_windows_reproduce_the_full_grid_union_velocity_and_source(case):
     target_ref = raster.divergence_target(grid, ref._replace(us_face=us_ref), len(shaped))
     scale = float(np.abs(np.asarray(target_ref)).max()) + 1.0
     np.testing.assert_allclose(np.asarray(target), np.asarray(target_ref), atol=1e-12 * scale)
+    # the penalisation done in the windows is the full-grid one of the union, face by face
+    rng = np.random.default_rng(1)
+    v = tuple(jnp.asarray(rng.standard_normal(grid.face_shape(a))) for a in range(grid.ndim))
+    owned = raster.window_owned_velocity(grid, plan, bw, jnp.stack([tw[j] for j in shaped]))
+    for lam in (math.inf, 200.0):
+        v_ref, _ = immersed.penalize(v, ref._replace(us_face=us_ref), 0.01, lam)
+        v_win = raster.window_penalize(v, grid, plan, bw, raster.window_faces(grid, plan, bw, v), owned, 0.01, lam)
+        for a in range(grid.ndim):
+            np.testing.assert_allclose(np.asarray(v_win[a]), np.asarray(v_ref[a]), atol=1e-12)
+            assert float(jnp.max(jnp.abs(v_win[a] - v[a]))) > 0.1  # the bodies changed the field
 
 
 def test_window_surface_forces_equal_the_full_grid_integral():
@@ -197,12 +209,19 @@ def test_band_cells_are_the_first_true_entries():
 
     rng = np.random.default_rng(7)
     mask = jnp.asarray(rng.random((3, 5000)) < np.array([[0.002], [0.01], [0.05]]))
-    for size in (1, 37, 50, 400):
-        expect = jax.vmap(lambda b: jnp.nonzero(b, size=size, fill_value=0)[0])(mask)
-        np.testing.assert_array_equal(np.asarray(_first_true(mask, size)), np.asarray(expect))
-        i, count = _first_true(mask, size, with_count=True)
-        np.testing.assert_array_equal(np.asarray(i), np.asarray(expect))
-        np.testing.assert_array_equal(np.asarray(count), np.asarray(mask).sum(axis=1))
+    # blocks of 64 (padded); of 50 (5000 = 100 x 50, no padding); 7 does not divide 5000 (64
+    # again); then a long row, 16 * 64^2 entries in blocks of 16, counted in three levels
+    for block in (None, 50, 7):
+        for size in (1, 37, 50, 400):
+            expect = jax.vmap(lambda b: jnp.nonzero(b, size=size, fill_value=0)[0])(mask)
+            np.testing.assert_array_equal(np.asarray(_first_true(mask, size, block=block)), np.asarray(expect))
+            i, count = _first_true(mask, size, with_count=True, block=block)
+            np.testing.assert_array_equal(np.asarray(i), np.asarray(expect))
+            np.testing.assert_array_equal(np.asarray(count), np.asarray(mask).sum(axis=1))
+    long = jnp.asarray(rng.random((2, 16 * 64 * 64)) < 0.3)
+    i, count = _first_true(long, 20000, with_count=True, block=16)
+    np.testing.assert_array_equal(np.asarray(i), np.asarray(jax.vmap(lambda b: jnp.nonzero(b, size=20000)[0])(long)))
+    np.testing.assert_array_equal(np.asarray(count), np.asarray(long).sum(axis=1))
 
 
 @pytest.mark.parametrize("case", range(3), ids=lambda i: ["eel", "three-link", "fin3d"][i])
@@ -254,3 +273,34 @@ def test_window_inertia_and_momentum_equal_the_face_by_face_sums(case):
         scale = np.abs(I).max()
         np.testing.assert_allclose(IW[j], G.T @ I @ G, atol=1e-12 * scale)
         np.testing.assert_allclose(H[j], G.T @ h, atol=1e-12 * (np.abs(h).max() + scale))
+
+
+@pytest.mark.parametrize("wrap", [False, True])
+def test_packed_owner_keys_give_the_two_channel_union(wrap):
+    """The float32 union from int64 keys (``owner_key``/``maximum_into``/``fold_maximum``/
+    ``unpack_keys``), and from a plain maximum of the values, equals the (value, owner) buffer of
+    ``max_into``/``fold_max`` exactly: values, owners (ties to the
+    lower body) and the owner 0 of cells no positive mask reaches, with and without the periodic
+    fold of wrapped windows."""
+    grid = Grid((40, 24), 1 / 8, [("periodic",) * 2] * 2, dtype=jnp.float32)
+    nb, size = 5, (15, 11)
+    rng = np.random.default_rng(3)
+    w = rng.choice([0.0, 0.25, 0.5, 1.0], size=(nb,) + size).astype(np.float32)  # many ties
+    w[1] = rng.random(size).astype(np.float32) * (rng.random(size) > 0.3)
+    w[2, :4] = 0.0
+    plan = dataclasses.replace(win.plan_windows(grid, (geo.Ellipse(1.2, 0.4),), wrap=wrap), size=size)
+    index = jnp.asarray([[0, 0], [30, 20] if wrap else [25, 13], [5, 3], [20, 9], [28, 2]], jnp.int32)
+    two = win.zeros_buffer(grid.shape, grid, plan, jnp.float32, channels=2)
+    key = win.zeros_buffer(grid.shape, grid, plan, jnp.int64)
+    val = win.zeros_buffer(grid.shape, grid, plan, jnp.float32)
+    for k in range(nb):
+        two = win.max_into(two, jnp.asarray(w[k]), k, index[k])
+        key = win.maximum_into(key, win.owner_key(jnp.asarray(w[k]), k, nb), index[k])
+        val = win.maximum_into(val, jnp.asarray(w[k]), index[k])
+    c2, o2 = win.fold_max(two, grid.shape, grid)
+    ck, ok = win.unpack_keys(win.fold_maximum(key, grid.shape, grid), nb)
+    np.testing.assert_array_equal(np.asarray(win.fold_maximum(val, grid.shape, grid)), np.asarray(c2))
+    assert ck.dtype == jnp.float32 and ok.dtype == jnp.int32
+    np.testing.assert_array_equal(np.asarray(ck), np.asarray(c2))
+    np.testing.assert_array_equal(np.asarray(ok), np.asarray(o2))
+    assert int(jnp.sum(c2 > 0)) > 300 and int(jnp.max(o2)) == nb - 1  # the windows overlap and reach

@@ -33,7 +33,8 @@ from finray.fluid import immersed
 from finray.fluid.grid import Grid, _take, divergence, face_average
 
 __all__ = ["body_masks", "union_of", "owner_velocity", "divergence_target", "BodyWindows", "window_masks",
-           "window_union", "window_arms", "window_solid_velocity", "window_divergence_target",
+           "window_union", "window_arms", "window_owned_velocity", "window_solid_velocity", "window_faces",
+           "window_penalize", "window_divergence_target",
            "window_surface_forces"]
 
 
@@ -176,13 +177,21 @@ def _regroup(parts, groups, nb):
 
 def _map_points(f, leaves, T, xs, size, chunks: int = 2):
     """``vmap(f)(leaves, T, *xs)`` for a pointwise ``f`` of window points ``xs`` (each
-    (nb, *size)), evaluated as a ``lax.map`` over ``chunks`` slices of the flattened points.
+    (nb, *size)), evaluated as a ``lax.map`` over ``chunks`` slices: of the bodies when their
+    number divides evenly, else of the flattened points.
 
     The loop makes the masks and deformation velocities materialised arrays: evaluated inline,
     XLA's CPU backend fuses the distance function into each of their many consumers (the union's
     window updates, the weights, the band search) and evaluates it again in each (2D 10-body
     eel, 512 x 256: the coupled step 1.6-1.7x the bare fluid step with it inline)."""
     g = T.shape[0]
+    if g % chunks == 0:  # whole bodies per slice: the splits and joins are free reshapes
+        def split_bodies(x):
+            return jnp.reshape(x, (chunks, g // chunks) + x.shape[1:])
+
+        out = jax.lax.map(lambda a: jax.vmap(f)(*a[:2], *a[2]),
+                          (jax.tree_util.tree_map(split_bodies, leaves), split_bodies(T), [split_bodies(x) for x in xs]))
+        return jax.tree_util.tree_map(lambda y: jnp.reshape(y, (g,) + y.shape[2:]), out)
     n = int(np.prod(size))
     m = -(-n // chunks)
 
@@ -266,13 +275,25 @@ def window_union(grid: Grid, plan: win.WindowPlan, bw: BodyWindows):
     """Union mask and ownership on the full grid from the windows, and each body's owned part.
 
     The same ``max``/``argmax`` over bodies as :func:`union_of` (ties to the lower index),
-    accumulated window by window. Returns ``(Union, BodyWindows)`` with ``own``/``own_face``.
+    accumulated window by window (float32 masks as int64 keys that carry the owner,
+    :func:`~finray.bodies.window.owner_key`). Returns ``(Union, BodyWindows)`` with
+    ``own``/``own_face``.
     """
     d, nb = grid.ndim, plan.count
     ids = jnp.arange(nb, dtype=jnp.int32).reshape((nb,) + (1,) * d)  # the owners' dtype (fold_max)
 
     def union(w, shape):
-        buf = win.zeros_buffer(shape, grid, plan, grid.dtype, channels=2)
+        if win.packs(grid.dtype):  # the owner from int64 keys, the value on its own
+            keys = win.owner_key(w, ids, nb)
+            kb = win.zeros_buffer(shape, grid, plan, jnp.int64)
+            vb = win.zeros_buffer(shape, grid, plan, grid.dtype)
+            for k in range(nb):
+                kb = win.maximum_into(kb, keys[k], bw.place.index[k])
+                vb = win.maximum_into(vb, w[k], bw.place.index[k])
+            kb, vb = win.fold_maximum(kb, shape, grid), win.fold_maximum(vb, shape, grid)
+            o = win.unpack_keys(kb, nb)[1]  # the full-grid owner (unused by the coupled step)
+            return vb, o, (win.take(win.extend(kb, grid, plan), plan.size, bw.place) == keys) & (w > 0)
+        buf = win.zeros_buffer(shape, grid, plan, grid.dtype, channels=2)  # (value, owner)
         for k in range(nb):
             buf = win.max_into(buf, w[k], k, bw.place.index[k])
         c, o = win.fold_max(buf, shape, grid)
@@ -303,12 +324,12 @@ def window_arms(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, a: int, dtype
     return [x[b] - bw.origin[:, b].astype(dtype).reshape((-1,) + (1,) * d) for b in range(d)]
 
 
-def window_solid_velocity(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, twists, arms=None):
-    """Union solid velocity on the faces: each owned face gets its owner's rigid velocity
-    ``v_O + omega x (x - p)`` plus its deformation velocity (``twists`` (nb, n) world axes
-    ``[omega; v_O]`` of the shaped bodies; ``arms`` per component the :func:`window_arms`, made
-    here if not given). Faces no body owns get 0 (their mask is 0)."""
-    d, nb = grid.ndim, plan.count
+def window_owned_velocity(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, twists, arms=None):
+    """Each body's solid velocity on the window faces it owns, 0 elsewhere: a tuple per face
+    component of (nb, *window) arrays, the rigid velocity ``v_O + omega x (x - p)`` of
+    ``twists`` (nb, n) world axes ``[omega; v_O]`` of the shaped bodies plus the deformation
+    velocity (``arms`` per component the :func:`window_arms`, made here if not given)."""
+    d = grid.ndim
     na = 1 if d == 2 else 3
     out = []
     for a in range(d):
@@ -316,12 +337,53 @@ def window_solid_velocity(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, twi
         us = _rigid_component(a, d, r, twists[:, :na], twists[:, na:])
         if bw.deformation is not None:
             us = us + bw.deformation[a]
-        us = jnp.where(bw.own_face[a], us, 0.0).astype(grid.dtype)
-        fs = grid.face_shape(a)
-        buf = win.zeros_buffer(fs, grid, plan, grid.dtype)
-        for k in range(nb):
-            buf = win.add_into(buf, us[k], bw.place.index[k])
-        out.append(win.fold_add(buf, fs, grid))
+        out.append(jnp.where(bw.own_face[a], us, 0.0).astype(grid.dtype))
+    return tuple(out)
+
+
+def window_solid_velocity(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, twists, arms=None, owned=None):
+    """Union solid velocity on the faces: each owned face gets its owner's rigid velocity
+    ``v_O + omega x (x - p)`` plus its deformation velocity (:func:`window_owned_velocity`,
+    or ``owned`` if given). Faces no body owns get 0 (their mask is 0)."""
+    owned = owned if owned is not None else window_owned_velocity(grid, plan, bw, twists, arms)
+    return tuple(_scatter_add(grid, plan, bw, us, grid.face_shape(a)) for a, us in enumerate(owned))
+
+
+def _scatter_add(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, w, shape, onto=None):
+    """``sum_k`` of the windows ``w`` (nb, *window) on the full-grid array of ``shape``
+    (``onto`` + the sum when given; added in place when the windows do not wrap)."""
+    if onto is not None and not any(plan.pad):
+        buf = onto
+        for k in range(plan.count):
+            buf = win.add_into(buf, w[k], bw.place.index[k])
+        return buf
+    buf = win.zeros_buffer(shape, grid, plan, w.dtype)
+    for k in range(plan.count):
+        buf = win.add_into(buf, w[k], bw.place.index[k])
+    buf = win.fold_add(buf, shape, grid)
+    return buf if onto is None else onto + buf
+
+
+def window_faces(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, u):
+    """The windows of a full-grid face field ``u``: a tuple per component of (nb, *window)."""
+    return tuple(win.take(win.extend(x, grid, plan), plan.size, bw.place) for x in u)
+
+
+def window_penalize(u, grid: Grid, plan: win.WindowPlan, bw: BodyWindows, u_windows, owned, dt, lam: float):
+    """:func:`finray.fluid.immersed.penalize` of the union done in the windows: each face
+    body ``k`` owns gets ``alpha(chi_k) (u_s,k - u)``, ``u_windows`` the windows of ``u``
+    (:func:`window_faces`), ``owned`` the owners' solid velocities
+    (:func:`window_owned_velocity`).
+
+    The union's mask and solid velocity on a face are its owner's, and a face no body owns
+    has mask 0, so this is the full-grid update face by face (the same floating-point
+    operations); a face gets a nonzero increment from one window at most. It reads and writes
+    only the windows, not the whole grid."""
+    out = []
+    for a in range(grid.ndim):
+        alpha = jnp.where(bw.own_face[a], immersed.penalty_fraction(bw.chi_face[a], dt, lam), 0.0)
+        inc = (alpha * (owned[a] - u_windows[a])).astype(u[a].dtype)
+        out.append(_scatter_add(grid, plan, bw, inc, grid.face_shape(a), onto=u[a]))
     return tuple(out)
 
 
@@ -330,17 +392,23 @@ def window_divergence_target(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, 
 
     ``c_k = sum_k chi div u_s / sum_k chi`` over the cells body ``k`` owns (summed in its
     window) makes each body's source integrate to zero (CUP3D; ``methods.md`` 2.2 pitfall 3).
+    The source is nonzero only on owned cells, so it is made in the windows: the divergence
+    of the windows of ``u_s`` (every owned cell lies inside its window's last layer, where the
+    mask vanishes) and each owned cell's source, placed on a zero grid.
     """
-    div = divergence(un.us_face, grid)
-    dk = win.take(win.extend(div, grid, plan), plan.size, bw.place)
+    uw = window_faces(grid, plan, bw, un.us_face)
+    dk = 0.0
+    for a, x in enumerate(uw):  # the full-grid divergence's operations, in the windows
+        ax, n = a + 1, x.shape[a + 1]
+        dk = dk + jnp.concatenate([_take(x, ax, 1, n) - _take(x, ax, 0, n - 1), jnp.zeros_like(_take(x, ax, 0, 1))],
+                                  axis=ax)
+    dk = dk / jnp.asarray(grid.h, uw[0].dtype)
     wgt = jnp.where(bw.own, bw.chi, 0.0)
     axes = tuple(range(1, grid.ndim + 1))
     corr = jnp.sum(wgt * dk, axis=axes) / jnp.maximum(jnp.sum(wgt, axis=axes), 1e-30)
-    shift = (corr.reshape((-1,) + (1,) * grid.ndim) * wgt).astype(div.dtype)
-    buf = win.zeros_buffer(grid.shape, grid, plan, div.dtype)
-    for k in range(plan.count):  # each cell has one owner: the windows' corrections do not overlap
-        buf = win.add_into(buf, shift[k], bw.place.index[k])
-    return un.chi * div - win.fold_add(buf, grid.shape, grid)
+    src = wgt * dk - (corr.reshape((-1,) + (1,) * grid.ndim) * wgt).astype(dk.dtype)
+    # each cell has one owner: the windows' sources do not overlap
+    return _scatter_add(grid, plan, bw, src.astype(dk.dtype), grid.shape)
 
 
 def _central_window(c, a, h):
@@ -358,25 +426,43 @@ def _window_grid(grid: Grid, size) -> Grid:
     return Grid(size, grid.h, bcs, origin=(0.0,) * grid.ndim, dtype=grid.dtype)
 
 
-def _first_true(mask, size: int, with_count: bool = False):
-    """Indices of the first ``size`` True entries of each row of ``mask`` (nb, n), padded with
-    0 (``jnp.nonzero(size=, fill_value=0)`` per row): a running count, then each True entry
-    of rank ``r <= size`` is scattered to slot ``r - 1``.
+def _running_count(x, B: int):
+    """Inclusive running sum along the rows of ``x`` (rows, n), float32 of small integers
+    (at most ``2**24`` in all, so the sums are exact), in blocks of ``B``.
 
-    The running count is blocked: within blocks of 64 entries a product with a triangular
-    matrix of ones (exact in float32: the partial sums are at most 64), across blocks a short
-    cumulative sum. (XLA's CPU ``cumsum`` over a long axis, and a binary search per rank, cost
-    several times more.) ``with_count``: also the number of True entries per row."""
-    nb, n = mask.shape
-    B = 64
+    Returns ``(count, within)``: ``count`` (rows, n) float32, and ``within`` (rows, m, B) the
+    running sums within each block, a product with a triangular matrix of ones, to which the
+    running sum of the block totals (by the same method when there are many blocks) is added.
+    (XLA's CPU ``cumsum`` over a long axis costs several times more.)"""
+    rows, n = x.shape
     m = -(-n // B)
-    x = jnp.pad(mask.astype(jnp.float32), ((0, 0), (0, m * B - n))).reshape(nb, m, B)
-    inner = (x @ jnp.triu(jnp.ones((B, B), jnp.float32))).astype(jnp.int32)
-    last = inner[:, :, -1]
-    count = (inner + (jnp.cumsum(last, axis=1) - last)[:, :, None]).reshape(nb, m * B)[:, :n]
-    slot = jnp.where(mask & (count <= size), count - 1, size)
+    xb = x if m * B == n else jnp.pad(x, ((0, 0), (0, m * B - n)))
+    within = xb.reshape(rows, m, B) @ jnp.triu(jnp.ones((B, B), jnp.float32))
+    last = within[:, :, -1]
+    before = (_running_count(last, 64)[0] if m > 64 else jnp.cumsum(last, axis=1)) - last
+    return (within + before[:, :, None]).reshape(rows, m * B)[:, :n], within
+
+
+def _first_true(mask, size: int, with_count: bool = False, block: int | None = None):
+    """Indices of the first ``size`` True entries of each row of ``mask`` (nb, n), padded with
+    0 (``jnp.nonzero(size=, fill_value=0)`` per row): a running count (:func:`_running_count`),
+    then each True entry of rank ``r <= size`` is scattered to slot ``r - 1``.
+
+    ``block``: the count's block length (the window's last axis, so that the blocks need no
+    padding when it divides ``n``; 64 otherwise). The True entries are read back from the
+    running count within blocks (its steps), which is materialised for the product, so that
+    ``mask`` -- a fused expression of the caller's arrays -- is evaluated once.
+    ``with_count``: also the number of True entries per row."""
+    nb, n = mask.shape
+    B = block if block is not None and n % block == 0 else 64
+    count, within = _running_count(mask.astype(jnp.float32), B)
+    step = within - jnp.concatenate([jnp.zeros_like(within[:, :, :1]), within[:, :, :-1]], axis=2)
+    true = (step.reshape(nb, -1)[:, :n] > 0.5)
+    count = count.astype(jnp.int32)
+    slot = jnp.where(true & (count <= size), count - 1, size)
     j = jnp.arange(n, dtype=jnp.int32)
-    i = jax.vmap(lambda s: jnp.zeros(size, jnp.int32).at[s].set(j, mode="drop"))(slot)
+    # the slots kept are distinct (the others are out of range and dropped)
+    i = jax.vmap(lambda s: jnp.zeros(size, jnp.int32).at[s].set(j, mode="drop", unique_indices=True))(slot)
     return (i, count[:, -1]) if with_count else i
 
 
@@ -430,7 +516,7 @@ def window_surface_forces(u, p, grid: Grid, plan: win.WindowPlan, bw: BodyWindow
     gchi = jnp.stack(grads, axis=-1).reshape(nb, -1, d)
     band = bw.own.reshape(nb, -1) & (sum(x * x for x in grads).reshape(nb, -1) > 0)
     K = plan.band
-    cells, count = _first_true(band, K, with_count=True)
+    cells, count = _first_true(band, K, with_count=True, block=plan.size[-1])
     valid = jnp.take_along_axis(band, cells, axis=1).astype(dt_)  # fill entries: the corner, never owned
     excess = jnp.maximum(count - K, 0)
     g = jnp.take_along_axis(gchi, cells[..., None], axis=1)

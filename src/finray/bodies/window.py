@@ -49,7 +49,8 @@ from finray.errors import ModelError
 from finray.fluid.grid import Grid, _take
 
 __all__ = ["WindowPlan", "Placement", "plan_windows", "place", "cell_coords", "face_coords", "extend", "take",
-           "zeros_buffer", "add_into", "max_into", "fold_add", "fold_max", "edge_max"]
+           "zeros_buffer", "add_into", "max_into", "fold_add", "fold_max", "packs", "owner_key", "maximum_into",
+           "fold_maximum", "unpack_keys", "edge_max"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -318,16 +319,60 @@ def max_into(buf, w, k: int, index):
     return jax.lax.dynamic_update_slice(buf, upd, idx)
 
 
-def fold_add(buf, shape, grid: Grid):
-    """Fold the periodic tails of an extended buffer back onto the array of ``shape``."""
+def _fold(buf, shape, grid: Grid, combine):
+    """Fold the periodic tails of an extended buffer onto its head with ``combine``."""
     for a in range(grid.ndim):
         N = shape[a]
         if buf.shape[a] == N:
             continue
         head, tail = _take(buf, a, 0, N), _take(buf, a, N, None)
         P = tail.shape[a]
-        buf = jax.lax.dynamic_update_slice(head, _take(head, a, 0, P) + tail, (0,) * buf.ndim)
+        buf = jax.lax.dynamic_update_slice(head, combine(_take(head, a, 0, P), tail), (0,) * buf.ndim)
     return buf
+
+
+def fold_add(buf, shape, grid: Grid):
+    """Fold the periodic tails of an extended buffer back onto the array of ``shape``."""
+    return _fold(buf, shape, grid, jnp.add)
+
+
+def packs(dtype) -> bool:
+    """Whether a mask of ``dtype`` and its owner pack into one int64 key (:func:`owner_key`):
+    float32 masks do."""
+    return jnp.dtype(dtype) == jnp.float32
+
+
+def owner_key(w, k, nb: int):
+    """int64 keys of a float32 window ``w >= 0`` of body ``k`` (of ``nb``; an int or an array
+    that broadcasts against ``w``) that order as (value, then lower owner): the value's bits in
+    the high word (non-negative floats order as their bit patterns), ``nb - 1 - k`` in the low
+    word; 0 (value 0, owner 0) where ``w <= 0``.
+
+    The maximum of keys (:func:`maximum_into`) is then :func:`max_into`'s (value, owner)
+    update as one ``maximum`` (the two-channel update compares, selects and stacks), and a body
+    owns a cell exactly where the union's key is its own."""
+    bits = jax.lax.bitcast_convert_type(w.astype(jnp.float32), jnp.int32).astype(jnp.int64)
+    return jnp.where(w > 0, (bits << 32) | (nb - 1 - jnp.asarray(k, jnp.int64)), jnp.zeros((), jnp.int64))
+
+
+def maximum_into(buf, w, index):
+    """``buf[window at index] = max(buf[window], w)`` (mask values, or int64 keys of
+    :func:`owner_key`)."""
+    idx = tuple(index)
+    return jax.lax.dynamic_update_slice(buf, jnp.maximum(jax.lax.dynamic_slice(buf, idx, w.shape), w), idx)
+
+
+def fold_maximum(buf, shape, grid: Grid):
+    """:func:`fold_add` for a :func:`maximum_into` buffer, with ``maximum``."""
+    return _fold(buf, shape, grid, jnp.maximum)
+
+
+def unpack_keys(keys, nb: int):
+    """``(value, owner)`` of keys (:func:`owner_key`): a float32 value and an int32 owner, 0
+    where the value is 0 (as :func:`fold_max` gives them)."""
+    hi = (keys >> 32).astype(jnp.int32)
+    owner = jnp.where(hi > 0, nb - 1 - (keys & 0xFFFFFFFF), 0).astype(jnp.int32)
+    return jax.lax.bitcast_convert_type(hi, jnp.float32), owner
 
 
 def fold_max(buf, shape, grid: Grid):

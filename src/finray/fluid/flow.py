@@ -248,7 +248,8 @@ def momentum_rhs(u, grid: Grid, t, nu, frame_velocity, scheme: str = "quick"):
 # ------------------------------------------------------------------------------------------------
 
 def _max_abs(u):
-    return jnp.max(jnp.stack([jnp.max(jnp.abs(c)) for c in u]))
+    """``max |u|`` over the components (by :func:`_max_magnitude`, one pass over each)."""
+    return jnp.max(jnp.stack([_max_magnitude(c) for c in u]))
 
 
 def _max_magnitude(x):

@@ -167,6 +167,14 @@ def union(bodies: Bodies, grid: Grid) -> Union:
     return Union(chi, owner, tuple(cf), tuple(us), tuple(of))
 
 
+def penalty_fraction(chi, dt, lam: float):
+    """``alpha = lam dt chi / (1 + lam dt chi)`` of :func:`penalize`; ``chi`` for ``lam = inf``."""
+    if np.isinf(lam):
+        return chi
+    k = lam * dt * chi
+    return k / (1 + k)
+
+
 def penalize(u, un: Union, dt, lam: float):
     """Implicit Brinkman penalisation ``u <- (u + lam dt chi u_s) / (1 + lam dt chi)``.
 
@@ -178,12 +186,7 @@ def penalize(u, un: Union, dt, lam: float):
     """
     out, inc = [], []
     for ua, ca, sa in zip(u, un.chi_face, un.us_face):
-        if np.isinf(lam):
-            alpha = ca
-        else:
-            k = lam * dt * ca
-            alpha = k / (1 + k)
-        d = alpha * (sa - ua)
+        d = penalty_fraction(ca, dt, lam) * (sa - ua)
         out.append(ua + d)
         inc.append(d)
     return tuple(out), tuple(inc)
