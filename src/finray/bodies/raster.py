@@ -352,14 +352,12 @@ def window_solid_velocity(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, twi
 def _scatter_add(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, w, shape, onto=None):
     """``sum_k`` of the windows ``w`` (nb, *window) on the full-grid array of ``shape``
     (``onto`` + the sum when given; added in place when the windows do not wrap)."""
-    if onto is not None and not any(plan.pad):
-        buf = onto
-        for k in range(plan.count):
-            buf = win.add_into(buf, w[k], bw.place.index[k])
-        return buf
-    buf = win.zeros_buffer(shape, grid, plan, w.dtype)
+    in_place = onto is not None and not any(plan.pad)
+    buf = onto if in_place else win.zeros_buffer(shape, grid, plan, w.dtype)
     for k in range(plan.count):
         buf = win.add_into(buf, w[k], bw.place.index[k])
+    if in_place:
+        return buf
     buf = win.fold_add(buf, shape, grid)
     return buf if onto is None else onto + buf
 
@@ -408,7 +406,7 @@ def window_divergence_target(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, 
     corr = jnp.sum(wgt * dk, axis=axes) / jnp.maximum(jnp.sum(wgt, axis=axes), 1e-30)
     src = wgt * dk - (corr.reshape((-1,) + (1,) * grid.ndim) * wgt).astype(dk.dtype)
     # each cell has one owner: the windows' sources do not overlap
-    return _scatter_add(grid, plan, bw, src.astype(dk.dtype), grid.shape)
+    return _scatter_add(grid, plan, bw, src, grid.shape)
 
 
 def _central_window(c, a, h):
