@@ -6,8 +6,9 @@ on 512 x 256 cells; 3D: an ellipsoidal body with a deforming caudal fin on 96 x 
 cells. Times are the best of a few repeats of a jit-compiled ``lax.scan`` chunk, divided
 by the number of steps; the two are timed alternately, so that a machine shared with other
 work loads both alike, and the ratio is also given pair by pair (median and range), which a
-load that changes between pairs disturbs less than the ratio of the best times. Each body is evaluated in a window of static size around it
-(``finray.bodies.window``); the window size and the static interface band are printed.
+load that changes between pairs disturbs less than the ratio of the best times. Each body is
+evaluated in a window of static size around it (``finray.bodies.window``); the window size
+and the static interface band are printed.
 Run: ``python benchmarks/coupled_step.py [--quick]``.
 Aim (issue 4): coupled step at most 1.3x the bare fluid step for a 10-body swimmer.
 
@@ -112,6 +113,8 @@ def main(argv=None):
     p.add_argument("--steps", type=int, default=5, help="steps per timed chunk with --case")
     p.add_argument("--repeats", type=int, default=5, help="timed pairs (coupled, bare) per set-up")
     a = p.parse_args(argv)
+    if a.repeats < 1:
+        p.error(f"--repeats must be at least 1, got {a.repeats}")
     print(f"finray {finray.__version__}, jax {jax.__version__}, {jax.devices()[0].device_kind}, "
           f"{platform.machine()}, {os.cpu_count()} cores; float32 fluid")
     if a.case:

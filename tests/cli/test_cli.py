@@ -104,10 +104,11 @@ def test_bad_run_options_give_one_line_errors(option, message, tmp_path):
     (["--case", "no-such-case"], "unknown case 'no-such-case'"),
     (["--case", "cylinder-re40"], "not a coupled case"),
     (["--case", "pufferfish", "--set", "domain.h"], "--set expects KEY=VALUE, got 'domain.h'"),
+    (["--repeats", "0"], "--repeats must be at least 1, got 0"),
 ])
 def test_coupled_step_benchmark_case_option_bad_input(args, says):
-    """``benchmarks/coupled_step.py --case``: a bad case name, a case without bodies or a
-    malformed ``--set`` stops with one line naming it, before anything is compiled."""
+    """``benchmarks/coupled_step.py``: a bad case name, a case without bodies, a malformed
+    ``--set`` or no timed pair stops with one line naming it, before anything is compiled."""
     from pathlib import Path
 
     script = Path(__file__).resolve().parents[2] / "benchmarks" / "coupled_step.py"
