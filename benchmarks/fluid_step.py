@@ -43,9 +43,11 @@ def cpu_model():
     return platform.processor()
 
 
-def compare_icofoam(n, finray_cost, steps, nprocs, finray_cost_refine0=None):
+def compare_icofoam(n, finray_cost, steps, nprocs, variants=None):
     """icoFoam on the same n x n cavity (same dt = 0.2 h, nu = 1e-3) and the ratio of s/cell-step
-    (to finray's default step, and to its ``refine=0`` step: two exact solves, no refinement)."""
+    to finray's default step and to each of ``variants`` (name -> step_cost result: the step
+    with ``refine=1``, one refinement solve per projection and no warm start, and ``refine=0``,
+    two exact solves and nothing else)."""
     import icofoam  # benchmarks/icofoam.py, beside this script
 
     for k in nprocs:
@@ -59,10 +61,10 @@ def compare_icofoam(n, finray_cost, steps, nprocs, finray_cost_refine0=None):
             res["finray_s_per_cell_step"] = f
             res["finray_bytes_per_cell"] = finray_cost["bytes_per_cell"]
             res["ratio_icofoam_over_finray"] = res["s_per_cell_step"] / f
-            if finray_cost_refine0 is not None:
-                f0 = finray_cost_refine0["ns_per_cell_step"] * 1e-9
-                res["finray_refine0_s_per_cell_step"] = f0
-                res["ratio_icofoam_over_finray_refine0"] = res["s_per_cell_step"] / f0
+            for name, c in (variants or {}).items():
+                f0 = c["ns_per_cell_step"] * 1e-9
+                res[f"finray_{name}_s_per_cell_step"] = f0
+                res[f"ratio_icofoam_over_finray_{name}"] = res["s_per_cell_step"] / f0
         show(f"icoFoam {n}x{n} cavity, {k} rank{'s' if k > 1 else ''}", res, t0)
         if res.get("status") != "ok" and "not available" in res.get("status", ""):
             break
@@ -91,7 +93,7 @@ def main(argv=None):
         (big2d, [("periodic", "periodic")] * 2, "periodic (FFT x FFT)"),
         (big3d, None, "3D cavity walls (DCT^3)"),
     ]:
-        for cfg in (StepConfig(), StepConfig(refine=0)):
+        for cfg in (StepConfig(), StepConfig(refine=1), StepConfig(refine=0)):
             t0 = time.perf_counter()
             res = V.step_cost(shape, bcs, dtype=dtype, config=cfg, repeats=5)  # best of 5
             cost[(label, cfg.refine)] = res
@@ -99,8 +101,9 @@ def main(argv=None):
     if args.no_icofoam:
         print(json.dumps({"case": "icoFoam", "status": "skipped (--no-icofoam)"}), flush=True)
     else:
-        compare_icofoam(big2d[0], cost[("cavity walls (DCT x DCT)", None)], args.icofoam_steps,
-                        args.icofoam_np, cost[("cavity walls (DCT x DCT)", 0)])
+        walls = "cavity walls (DCT x DCT)"
+        compare_icofoam(big2d[0], cost[(walls, None)], args.icofoam_steps, args.icofoam_np,
+                        {f"refine{r}": cost[(walls, r)] for r in (1, 0)})
     if args.perf:
         return 0
 

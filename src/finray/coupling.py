@@ -335,7 +335,7 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
         un = un._replace(us_face=window_solid_velocity(grid, plan, bw, twists, owned=owned))
         target = window_divergence_target(grid, plan, bw, un)
         v = window_penalize(v, grid, plan, bw, vw, owned, dtf, config.lam)
-        v, phi = pressure_projection(v, grid, target, config.refine)
+        v, phi = flow.stage_projection(v, grid, target, config, i, dtf, cs.fluid.p, phis[-1] if phis else None)
         dv = flow.divergence(v, grid)
         divs.append(flow._max_magnitude(dv - target))
         phis.append(phi)

@@ -106,6 +106,27 @@ def test_float32_divergence_after_every_projection_and_energy_decay():
     np.testing.assert_allclose(ke, ke0 * np.exp(-4 * nu * T), rtol=2e-3)
 
 
+def test_float32_cavity_from_rest_warm_started_projections_keep_the_divergence_bound():
+    """Lid-driven cavity at Re = 100 on 128^2, float32, from rest: the default step warm-starts
+    each projection from the previous stage's or step's pressure (``flow.stage_projection``) and,
+    on the first step (no pressure yet: the impulsive start), adds a refinement solve.  Every stage
+    keeps |div u| <= 1e-5, the issue's float32 bound, and the step's velocity equals the step with a
+    refinement solve per projection to float32 round-off.  With neither (``refine=0``) the bound is
+    missed on this grid at the first step (5e-5; 4e-5 with warm starts but no refinement there)."""
+    from finray.fluid import noslip
+    g = Grid((128, 128), 1.0 / 128, [("noslip", "noslip"), ("noslip", noslip((1.0, 0.0)))],
+             dtype=jnp.float32)
+    prm = flow.params(g, 0.01)
+    st0 = flow.initial_state(g)
+    st, info = flow.run_chunk(st0, 1e-3, g, prm, 30, None, flow.StepConfig())
+    plain = flow.run_chunk(st0, 1e-3, g, prm, 30, None, flow.StepConfig(refine=0))[1]
+    ref = flow.run_chunk(st0, 1e-3, g, prm, 30, None, flow.StepConfig(refine=1))[0]
+    assert float(jnp.max(info.max_div)) <= 1e-5
+    assert float(plain.max_div[0]) > 2e-5  # the set-up needs what the default does
+    for a, b in zip(st.u, ref.u):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=2e-6)
+
+
 def test_beltrami_3d_space_order():
     nu, T, dt = 0.1, 0.5, 0.01
 

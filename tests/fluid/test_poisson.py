@@ -139,3 +139,69 @@ def test_spectral_solve_matches_per_axis_transforms(bcs, shape, rng):
     a = np.asarray(poisson._solve_spectral(jnp.asarray(f), g))
     b = np.asarray(poisson._solve_by_axes(jnp.asarray(f), g))
     np.testing.assert_allclose(a, b, atol=1e-12 * np.abs(b).max())
+
+
+@pytest.mark.parametrize("bcs", GRIDS_2D[:2])
+def test_warm_started_projection_is_the_cold_one(bcs, rng):
+    """``start`` changes only the route: u - grad(start) projected, phi = start + dphi, so in float64
+    the velocity and the potential equal the cold projection's to round-off, for any guess."""
+    g = Grid((12, 10), 0.1, list(bcs), dtype=jnp.float64)
+    u = random_velocity(g, rng, jnp.float64)
+    target = jnp.asarray(rng.standard_normal(g.shape))
+    if g.pressure_singular:
+        target = target - jnp.mean(target)
+    v0, phi0 = pressure_projection(u, g, target)
+    guess = phi0 * 0.9 + 0.1 * jnp.asarray(rng.standard_normal(g.shape))
+    v1, phi1 = pressure_projection(u, g, target, start=guess)
+    for a, b in zip(v0, v1):
+        np.testing.assert_allclose(np.asarray(b), np.asarray(a), atol=1e-12)
+    off = 0.0 if not g.pressure_singular else float(jnp.mean(phi1 - phi0))
+    np.testing.assert_allclose(np.asarray(phi1) - off, np.asarray(phi0), atol=1e-12)
+
+
+def _big_potential_field(g, s=0.01):
+    """Walls on a unit box: a solenoidal field (the curl of sin^2(pi x) sin^2(pi y)) plus ``s``
+    times the gradient of the lowest cosine mode, the part of a projection whose float32
+    round-off grows with the Laplacian's condition number; max |u| = 1."""
+    (x0, y0), (x1, y1) = g.face_centers(0), g.face_centers(1)
+    k = np.pi
+    ux = np.sin(k * x0) ** 2 * k * np.sin(2 * k * y0) - s * k * np.sin(k * x0) * np.cos(k * y0)
+    uy = -k * np.sin(2 * k * x1) * np.sin(k * y1) ** 2 - s * k * np.cos(k * x1) * np.sin(k * y1)
+    ux, uy = np.asarray(ux), np.asarray(uy)
+    m = max(np.abs(ux).max(), np.abs(uy).max())
+    return tuple(jnp.asarray(c / m, jnp.float32) for c in (ux, uy))
+
+
+def test_warm_start_removes_the_float32_round_off_of_a_large_potential():
+    """Float32, 256^2 walls, a field whose potential part is 1% of it (a stage's pressure
+    impulse): the cold projection leaves ~2e-4 of divergence (round-off ~ eps kappa |phi|); one
+    refinement solve brings it to the ~2e-5 floor.  A warm start from 0.99 phi (the guess of
+    ``flow.stage_projection`` is the previous stage's potential) does the same at the cost of one
+    gradient, and from 0.9 phi about 10% of the cold excess remains: the round-off scales with
+    ``|phi - start|``."""
+    g = Grid((256, 256), 1.0 / 256, [("noslip", "noslip")] * 2, dtype=jnp.float32)
+    u = _big_potential_field(g)
+    g64 = Grid((256, 256), 1.0 / 256, [("noslip", "noslip")] * 2, dtype=jnp.float64)
+    phi = pressure_projection(tuple(c.astype(jnp.float64) for c in u), g64)[1]
+
+    def div(**kw):
+        return float(jnp.max(jnp.abs(divergence(pressure_projection(u, g, **kw)[0], g))))
+
+    cold, refined = div(refine=0), div(refine=1)
+    near = div(refine=0, start=(0.99 * phi).astype(jnp.float32))
+    far = div(refine=0, start=(0.9 * phi).astype(jnp.float32))
+    assert cold > 5 * refined  # the set-up shows the round-off that refinement removes
+    assert near <= 1.5 * refined
+    assert far <= 1.5 * refined + 0.15 * cold and far * 3 <= cold
+
+
+@pytest.mark.parametrize("flag", [True, False])
+def test_conditional_refinement(flag):
+    """``refine_if`` adds one refinement solve where it is true: the result is then the
+    ``refine=1`` projection's, and the ``refine=0`` one's where it is false (bit for bit)."""
+    g = Grid((256, 256), 1.0 / 256, [("noslip", "noslip")] * 2, dtype=jnp.float32)
+    u = _big_potential_field(g)
+    got = pressure_projection(u, g, refine=0, refine_if=jnp.asarray(flag))
+    want = pressure_projection(u, g, refine=1 if flag else 0)
+    for a, b in zip(got[0] + (got[1],), want[0] + (want[1],)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

@@ -77,8 +77,10 @@ class StepConfig:
     """Static choices: advection scheme, time scheme, penalisation factor ``lam`` (inf allowed),
     fluid-side lift distances (cells) of the surface pressure and viscous stress (a pair is
     continued to three points, ``immersed.lift_points``), iterative refinements of each projection
-    (``None``: 1 in float32, which keeps |div u| <= 1e-5 on grids up to ~128^2 at |u| ~ 1, and 0
-    in float64); ``mask_shift``: cells by which the coupled bodies' mask transition is moved
+    (``None``: in float32 each projection is warm-started from the pressure of the previous stage
+    or step, :func:`stage_projection`, which keeps |div u| <= 1e-5 on grids up to ~128^2 at
+    |u| ~ 1 at the cost of one gradient; in float64 none; an integer: that many refinement
+    solves, no warm start); ``mask_shift``: cells by which the coupled bodies' mask transition is moved
 inward (:func:`finray.fluid.immersed.mask_from_sdf`, 0 to 1.5; 0 puts the mask's 1/2 level on
 the surface)."""
 
@@ -263,6 +265,25 @@ def _max_magnitude(x):
     return jnp.maximum(jnp.max(x), -jnp.min(x))
 
 
+def stage_projection(v, grid: Grid, target, config: StepConfig, i: int, dt, p_last, phi_prev):
+    """Projection of Runge-Kutta stage ``i`` (:func:`finray.fluid.poisson.pressure_projection`).
+
+    With ``config.refine = None`` in float32 it is warm-started from the potential the stage
+    approximates: ``b_0 dt p_last`` in stage 0 (``p_last``, the previous step's pressure) and
+    ``(b_i / b_{i-1}) phi_{i-1}`` after (stage ``i`` projects ``b_i`` times a step's pressure
+    impulse).  The round-off of the solve then scales with the change of the potential, not with
+    the potential, so no refinement solve is needed.  Where ``p_last`` is zero everywhere (a start
+    from rest: no guess, and stage 0's potential holds the impulsive start) every stage adds one
+    refinement solve under ``lax.cond``.  Otherwise each
+    projection does ``config.refine`` refinement solves.
+    """
+    if not (config.refine is None and grid.dtype == jnp.float32):
+        return pressure_projection(v, grid, target, config.refine)
+    b_s = _TABLEAUX[config.time_scheme][1]
+    start = b_s[0] * dt * p_last if i == 0 else (b_s[i] / b_s[i - 1]) * phi_prev
+    return pressure_projection(v, grid, target, 0, start=start, refine_if=jnp.all(p_last == 0))
+
+
 def step(state: FlowState, dt, grid: Grid, prm: FlowParams, bodies: immersed.Bodies | None = None,
          config: StepConfig = StepConfig(), bodies_prev: immersed.Bodies | None = None):
     """Advance ``state`` by ``dt``; returns ``(new_state, StepInfo)``.
@@ -288,7 +309,7 @@ def step(state: FlowState, dt, grid: Grid, prm: FlowParams, bodies: immersed.Bod
         if bodies is not None:
             v, inc = immersed.penalize(v, un, dt, config.lam)
             incs.append(inc)
-        v, phi = pressure_projection(v, grid, target, config.refine)
+        v, phi = stage_projection(v, grid, target, config, i, dt, state.p, phis[-1] if phis else None)
         dv = divergence(v, grid)
         divs.append(_max_magnitude(dv if target is None else dv - target))
         phis.append(phi)

@@ -378,7 +378,8 @@ def solve_poisson(f: jax.Array, grid: Grid) -> jax.Array:
     return _solve_by_axes(f, grid)
 
 
-def pressure_projection(u, grid: Grid, div_target=None, refine: int | None = None):
+def pressure_projection(u, grid: Grid, div_target=None, refine: int | None = None, start=None,
+                        refine_if=None):
     """Project face velocities ``u`` onto ``div u = div_target`` (0 by default).
 
     Solves ``laplacian(phi) = div(u) - div_target`` and returns ``(u - grad(phi), phi)``.  With the
@@ -390,16 +391,31 @@ def pressure_projection(u, grid: Grid, div_target=None, refine: int | None = Non
     the round-off that grows with the condition number of the Laplacian (~ N^2); in float32 one
     refinement brings ``|div u| h / |u|`` from ~1e-6 down to ~1e-7 on large grids.  ``None``
     (default) means 1 for float32 and 0 for float64.
+
+    ``start`` (cells), a guess of ``phi`` such as the previous stage's, warm-starts the
+    projection: ``u - grad(start)`` is projected and ``phi = start + dphi``.  The result is the
+    same in exact arithmetic; in floating point the round-off of the solve scales with ``|dphi|``
+    instead of ``|phi|``, which does what a refinement solve does at the cost of one gradient.
+    ``refine_if`` (a traced boolean) adds one refinement solve where it is true (``lax.cond``:
+    the solve runs only then), e.g. when there is no guess.
     """
     if refine is None:
         refine = 1 if u[0].dtype == jnp.float32 else 0
-    phi = 0.0
-    for _ in range(refine + 1):
+
+    def correct(u, dphi, phi):
+        return tuple(ua - ga for ua, ga in zip(u, gradient(dphi, grid))), phi + dphi
+
+    def residual(u):
         rhs = divergence(u, grid)
-        if div_target is not None:
-            rhs = rhs - div_target
-        dphi = solve_poisson(rhs, grid)
-        g = gradient(dphi, grid)
-        u = tuple(ua - ga for ua, ga in zip(u, g))
-        phi = phi + dphi
+        return rhs if div_target is None else rhs - div_target
+
+    phi = 0.0
+    if start is not None:
+        u, phi = correct(u, start, phi)
+    for _ in range(refine + 1):
+        u, phi = correct(u, solve_poisson(residual(u), grid), phi)
+    if refine_if is not None:
+        dphi = jax.lax.cond(refine_if, lambda v: solve_poisson(residual(v), grid),
+                            lambda v: jnp.zeros(grid.shape, v[0].dtype), u)
+        u, phi = correct(u, dphi, phi)
     return u, phi

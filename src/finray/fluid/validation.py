@@ -157,8 +157,9 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
 
 def step_cost(shape, bcs=None, dtype=jnp.float32, n_steps: int = 20, repeats: int = 3,
               config: flow.StepConfig = flow.StepConfig()):
-    """Nanoseconds per cell per step (RK2: two stages, each with an exact projection, plus one
-    refinement solve per projection in float32 by default) and compiled bytes per cell."""
+    """Nanoseconds per cell per step (RK2: two stages, each with an exact projection; in float32
+    by default warm-started from the previous pressure, ``flow.stage_projection``) and compiled
+    bytes per cell."""
     d = len(shape)
     if bcs is None:
         bcs = [("noslip", "noslip")] * (d - 1) + [("noslip", noslip((1.0,) + (0.0,) * (d - 1)))]
@@ -170,8 +171,8 @@ def step_cost(shape, bcs=None, dtype=jnp.float32, n_steps: int = 20, repeats: in
     dt = 0.2 * g.h
     compiled = flow.run_chunk.lower(st, dt, g, prm, n_steps, None, config).compile()
     mem = compiled.memory_analysis()
-    out = compiled(st, dt, g, prm, None)
-    jax.block_until_ready(out)
+    st = compiled(st, dt, g, prm, None)[0]  # timed from a running state: warm starts have a pressure
+    jax.block_until_ready(st)
     best = np.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
