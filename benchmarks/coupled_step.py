@@ -92,6 +92,10 @@ def compare(label, model, shapes, grid, steps, dt, prm=None, state=None, config=
     fs = flow.initial_state(grid)
     cs = coupling.CoupledState(initial_state(model) if state is None else state, fs)
     plan = win.plan_windows(grid, shapes, lift=config.lift, names=model.names)
+    # both are timed from a running state: in float32 each projection is warm-started from the
+    # last pressure, and a state at rest (zero pressure) would take the start-up refinement solve
+    cs = coupling.run_coupled(cs, dt, model, shapes, grid, prm, steps, config, windows=plan)[0]
+    fs = cs.fluid
     t_c, t_f, ratios = best_pair(lambda: coupling.run_coupled(cs, dt, model, shapes, grid, prm, steps, config,
                                                               windows=plan),
                                  lambda: flow.run_chunk(fs, dt, grid, prm, steps, config=config)[0].u, repeats)

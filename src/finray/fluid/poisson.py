@@ -410,12 +410,21 @@ def pressure_projection(u, grid: Grid, div_target=None, refine: int | None = Non
         return rhs if div_target is None else rhs - div_target
 
     phi = 0.0
-    if start is not None:
-        u, phi = correct(u, start, phi)
-    for _ in range(refine + 1):
-        u, phi = correct(u, solve_poisson(residual(u), grid), phi)
+    for k in range(refine + 1):
+        if k == 0 and start is not None:
+            # u - grad(start) is not materialised: it feeds the divergence, and the correction
+            # subtracts both gradients in one pass, in the same order (the divergence left is that
+            # of the rounded u - grad(start) the solve saw), each taken of its own potential (the
+            # round-off of start + dphi would bring back what the warm start removes)
+            gs = gradient(start, grid)
+            dphi = solve_poisson(residual(tuple(ua - ga for ua, ga in zip(u, gs))), grid)
+            u = tuple((ua - ga) - gd for ua, ga, gd in zip(u, gs, gradient(dphi, grid)))
+            phi = start + dphi
+        else:
+            u, phi = correct(u, solve_poisson(residual(u), grid), phi)
     if refine_if is not None:
-        dphi = jax.lax.cond(refine_if, lambda v: solve_poisson(residual(v), grid),
-                            lambda v: jnp.zeros(grid.shape, v[0].dtype), u)
-        u, phi = correct(u, dphi, phi)
+        def refinement(up):
+            return correct(up[0], solve_poisson(residual(up[0]), grid), up[1])
+
+        u, phi = jax.lax.cond(refine_if, refinement, lambda up: up, (u, phi))
     return u, phi
