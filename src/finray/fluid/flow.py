@@ -80,9 +80,9 @@ class StepConfig:
     (``None``: in float32 each projection is warm-started from the pressure of the previous stage
     or step, :func:`stage_projection`, which keeps |div u| <= 1e-5 on grids up to ~128^2 at
     |u| ~ 1 at the cost of one gradient; in float64 none; an integer: that many refinement
-    solves, no warm start); ``mask_shift``: cells by which the coupled bodies' mask transition is moved
-inward (:func:`finray.fluid.immersed.mask_from_sdf`, 0 to 1.5; 0 puts the mask's 1/2 level on
-the surface)."""
+    solves, no warm start); ``mask_shift``: cells by which the coupled bodies' mask transition
+    is moved inward (:func:`finray.fluid.immersed.mask_from_sdf`, 0 to 1.5; 0 puts the mask's
+    1/2 level on the surface)."""
 
     advection: str = "quick"
     time_scheme: str = "rk2"
@@ -274,8 +274,8 @@ def stage_projection(v, grid: Grid, target, config: StepConfig, i: int, dt, p_la
     impulse).  The round-off of the solve then scales with the change of the potential, not with
     the potential, so no refinement solve is needed.  Where ``p_last`` is zero everywhere (a start
     from rest: no guess, and stage 0's potential holds the impulsive start) every stage adds one
-    refinement solve under ``lax.cond``.  Otherwise each
-    projection does ``config.refine`` refinement solves.
+    refinement solve under ``lax.cond``.  Otherwise each projection does ``config.refine``
+    refinement solves.
     """
     if not (config.refine is None and grid.dtype == jnp.float32):
         return pressure_projection(v, grid, target, config.refine)

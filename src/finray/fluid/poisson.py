@@ -409,19 +409,19 @@ def pressure_projection(u, grid: Grid, div_target=None, refine: int | None = Non
         rhs = divergence(u, grid)
         return rhs if div_target is None else rhs - div_target
 
-    phi = 0.0
-    for k in range(refine + 1):
-        if k == 0 and start is not None:
-            # u - grad(start) is not materialised: it feeds the divergence, and the correction
-            # subtracts both gradients in one pass, in the same order (the divergence left is that
-            # of the rounded u - grad(start) the solve saw), each taken of its own potential (the
-            # round-off of start + dphi would bring back what the warm start removes)
-            gs = gradient(start, grid)
-            dphi = solve_poisson(residual(tuple(ua - ga for ua, ga in zip(u, gs))), grid)
-            u = tuple((ua - ga) - gd for ua, ga, gd in zip(u, gs, gradient(dphi, grid)))
-            phi = start + dphi
-        else:
-            u, phi = correct(u, solve_poisson(residual(u), grid), phi)
+    if start is None:
+        u, phi = correct(u, solve_poisson(residual(u), grid), 0.0)
+    else:
+        # u - grad(start) is not materialised: it feeds the divergence, and the correction
+        # subtracts both gradients in one pass, in the same order (the divergence left is that
+        # of the rounded u - grad(start) the solve saw), each taken of its own potential (the
+        # round-off of start + dphi would bring back what the warm start removes)
+        gs = gradient(start, grid)
+        dphi = solve_poisson(residual(tuple(ua - ga for ua, ga in zip(u, gs))), grid)
+        u = tuple((ua - ga) - gd for ua, ga, gd in zip(u, gs, gradient(dphi, grid)))
+        phi = start + dphi
+    for _ in range(refine):
+        u, phi = correct(u, solve_poisson(residual(u), grid), phi)
     if refine_if is not None:
         def refinement(up):
             return correct(up[0], solve_poisson(residual(up[0]), grid), up[1])
