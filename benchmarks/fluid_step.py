@@ -98,6 +98,12 @@ def main(argv=None):
             res = V.step_cost(shape, bcs, dtype=dtype, config=cfg, repeats=5)  # best of 5
             cost[(label, cfg.refine)] = res
             show(f"step_cost {label}", res, t0)
+        # the floor the transforms set: the default RK2 step makes two exact solves
+        t0 = time.perf_counter()
+        res = V.solve_cost(shape, bcs, dtype=dtype, repeats=5)
+        res["floor_ns_per_cell_step"] = 2 * res["ns_per_cell_solve"]
+        res["floor_share_of_step"] = res["floor_ns_per_cell_step"] / cost[(label, None)]["ns_per_cell_step"]
+        show(f"solve_cost {label}", res, t0)
     if args.no_icofoam:
         print(json.dumps({"case": "icoFoam", "status": "skipped (--no-icofoam)"}), flush=True)
     else:

@@ -64,6 +64,9 @@ def _cmd_run(args) -> int:
     if is_case_path(args.case):  # a user's case file
         name = load_case(args.case, overrides, args.quick).name  # input errors before anything runs
 
+        def check(ov):
+            load_case(args.case, ov, args.quick)
+
         def run(out, ov):
             return run_case_file(args.case, out, args.quick, ov, progress, checkpoint_every=args.checkpoint_every,
                                  snapshots=args.snapshots)
@@ -72,6 +75,9 @@ def _cmd_run(args) -> int:
         name = case.name
         opts = {k: v for k, v in (("checkpoint_every", args.checkpoint_every), ("snapshots", args.snapshots))
                 if v is not None}
+
+        def check(ov):
+            case.check(args.quick, ov)
 
         def run(out, ov):
             return case.run(out, quick=args.quick, overrides=ov, progress=progress, **opts)
@@ -86,11 +92,14 @@ def _cmd_run(args) -> int:
             files = ", ".join(sorted(p.name for p in out.iterdir() if not p.name.startswith(".")))
             print(f"finray: wrote {out}: {files}", file=sys.stderr)
         return 0
-    return _run_sweep(name, out, overrides, sweep, run, progress)
+    return _run_sweep(name, out, overrides, sweep, run, progress, check)
 
 
-def _run_sweep(name, out: Path, overrides: dict, sweep, run, progress: bool) -> int:
-    """One run per value into ``OUT/key=value/``; ``OUT/sweep.json`` collects the headlines."""
+def _run_sweep(name, out: Path, overrides: dict, sweep, run, progress: bool, check) -> int:
+    """One run per value into ``OUT/key=value/``; ``OUT/sweep.json`` collects the headlines.
+
+    ``check(overrides)`` validates each value's input first, so that a bad value stops the sweep
+    before any run starts."""
     from finray.cases import sweep_folder
     from finray.io.output import write_json
 
@@ -100,6 +109,11 @@ def _run_sweep(name, out: Path, overrides: dict, sweep, run, progress: bool) -> 
     folders = [sweep_folder(key, text) for text, _ in values]
     if len(set(folders)) != len(folders):
         raise FinrayError(f"--sweep {key}: repeated values {[t for t, _ in values]}")
+    for text, value in values:
+        try:
+            check({**overrides, key: value})
+        except FinrayError as exc:
+            raise FinrayError(f"--sweep {key}={text}: {exc}") from None
     record = {"case": name, "key": key, "values": [v for _, v in values], "overrides": overrides, "runs": []}
     out.mkdir(parents=True, exist_ok=True)
     for (text, value), folder in zip(values, folders):

@@ -290,7 +290,7 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
                                                                 names=model.names)
     shaped = [j for j, s in enumerate(shapes) if s is not None]
     d = grid.ndim
-    a_s, b_s, c_s = flow._TABLEAUX[config.time_scheme]
+    a_s, b_s = flow._TABLEAUX[config.time_scheme][:2]
     dtf = jnp.asarray(dt, grid.dtype)
     mbd = advance_configuration(model, cs.mbd, dt)
     frame0 = jnp.zeros((d,)) if cs.frame is None else jnp.asarray(cs.frame)
@@ -301,21 +301,16 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
     un, bw = window_union(grid, plan, bw)
     weights = face_weights(grid, plan, bw, prm.rho)
     IW = grid_inertia(model, shaped, grid, weights, poses)
-    u0 = cs.fluid.u
-    v = u0
-    t0 = cs.fluid.t
-    t_prev = t0
-    phis, divs = [], []
     stage_torque, stage_force, stage_impulse = [], [], []
     proj = None
     nu0 = nu_prev = mbd.velocity
     qd0 = qd_prev = mbd.qd
     idx = np.asarray(shaped)
-    for i in range(len(a_s)):
-        R = flow.momentum_rhs(v, grid, t_prev, prm.nu, prm.frame_velocity, config.advection)
-        v = tuple(a_s[i] * x0 + b_s[i] * (x + dtf * r) for x0, x, r in zip(u0, v, R))
-        t_i = t0 + c_s[i] * dtf
-        v = flow.set_boundary_faces(v, grid, t_i)
+
+    def constrain(i, v, t_i):
+        # the momentum projection of the bodies in stage i (methods.md 2), then the penalisation
+        # towards the projected body velocities and the divergence target of their masks
+        nonlocal proj, nu_prev, qd_prev, un
         vw = window_faces(grid, plan, bw, v)  # read once: the mask momentum and the penalisation
         h = window_momentum(model, shaped, weights, _relative(bw, vw), poses)
         # the body velocity this stage's mask momentum refers to: the same Runge-Kutta
@@ -334,15 +329,11 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
         owned = window_owned_velocity(grid, plan, bw, twists, [w[1] for w in weights])
         un = un._replace(us_face=window_solid_velocity(grid, plan, bw, twists, owned=owned))
         target = window_divergence_target(grid, plan, bw, un)
-        v = window_penalize(v, grid, plan, bw, vw, owned, dtf, config.lam)
-        v, phi = flow.stage_projection(v, grid, target, config, i, dtf, cs.fluid.p, phis[-1] if phis else None)
-        dv = flow.divergence(v, grid)
-        divs.append(flow._max_magnitude(dv - target))
-        phis.append(phi)
-        t_prev = t_i
-    n = len(a_s)
-    w = [float(np.prod(b_s[i + 1:])) for i in range(n)]
-    p = sum(wi * ph for wi, ph in zip(w, phis)) / dtf
+        return window_penalize(v, grid, plan, bw, vw, owned, dtf, config.lam), target
+
+    st = flow.projected_stages(cs.fluid.u, cs.fluid.t, dtf, grid, prm, config, cs.fluid.p, constrain)
+    v, p, w = st.u, st.p, st.weights
+    n = len(w)
     # stage impulses enter u^{n+1} with weight w_i; stage i's impulse is force_i * b_i dt
     torque = sum(w[i] * b_s[i] * stage_torque[i] for i in range(n))
     base_force = sum(w[i] * b_s[i] * stage_force[i] for i in range(n))
@@ -360,8 +351,8 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
     zero = jnp.zeros_like(Fp)
     forces = immersed.Forces(Fp, Fv, zero, Mp, Mv, jnp.zeros_like(Mp))
     new_mbd = mbd._replace(velocity=proj.velocity, qd=proj.qd)
-    fluid = flow.FlowState(v, p, t0 + dtf)
-    info = CoupledInfo(new_mbd, torque, base_force, forces, jnp.max(jnp.stack(divs)), flow._max_abs(v),
+    fluid = flow.FlowState(v, p, cs.fluid.t + dtf)
+    info = CoupledInfo(new_mbd, torque, base_force, forces, st.max_div, flow._max_abs(v),
                        frame, bw.edge, excess, momentum, constraint)
     return CoupledState(new_mbd, fluid, frame), info
 

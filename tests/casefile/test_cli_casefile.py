@@ -97,3 +97,16 @@ def test_bad_sweeps(tmp_path, capsys, args, message):
     main(["new", "three-link", str(path)])
     assert main(["run", str(path), "--quiet", "--out", str(tmp_path / "o"), *args]) == 2
     assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("case_file", [True, False])
+def test_a_bad_sweep_value_stops_the_sweep_before_any_run(tmp_path, capsys, case_file):
+    # the last value is bad: no run starts (none would have been written before it)
+    path = tmp_path / "three.toml"
+    main(["new", "three-link", str(path)])
+    out = tmp_path / "o"
+    case = str(path) if case_file else "three-link"
+    assert main(["run", case, "--quick", "--quiet", "--out", str(out), "--sweep", "fluid.density=1,2,abc"]) == 2
+    err = capsys.readouterr().err
+    assert "--sweep fluid.density=abc" in err and "expected a number" in err
+    assert not out.exists()

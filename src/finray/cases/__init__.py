@@ -68,6 +68,17 @@ class Case:
         runner.run_setup(self.builder(params), Path(out_dir), progress=progress, metadata=meta, **run_options)
         return self.report(out_dir)
 
+    def check(self, quick: bool = False, overrides: dict | None = None) -> None:
+        """Validate ``overrides`` as :meth:`run` does before it starts, without running
+        (:class:`~finray.errors.CaseError` on bad input): the case file's schema for case-file
+        fields, the defaults' names and types for flat parameters."""
+        if self.case_file is not None and (self.builder is None or _dotted(overrides or {})):
+            from finray.casefile import load_case, shipped_case_text
+
+            load_case(shipped_case_text(self.name), overrides, quick, label=f"case file {self.case_file}")
+        else:
+            resolve_params(self, quick, overrides or {})
+
     def _run_sweep(self, out: Path, quick: bool, overrides: dict, progress: bool, run_options: dict,
                    resume: bool = False) -> dict:
         """One run per sweep value into ``out/key=value/``, ``out/sweep.json``, then the sweep report.

@@ -41,7 +41,7 @@ from finray.fluid.grid import FluidError, Grid, _take, divergence, pad_component
 from finray.fluid.poisson import pressure_projection
 
 __all__ = [
-    "FlowState", "FlowParams", "StepConfig", "StepInfo", "momentum_rhs", "step", "run_chunk",
+    "FlowState", "FlowParams", "StepConfig", "StepInfo", "momentum_rhs", "projected_stages", "step", "run_chunk",
     "stable_dt", "simulate", "initial_state", "params", "CFL_MAX",
 ]
 
@@ -284,6 +284,50 @@ def stage_projection(v, grid: Grid, target, config: StepConfig, i: int, dt, p_la
     return pressure_projection(v, grid, target, 0, start=start, refine_if=jnp.all(p_last == 0))
 
 
+class Stages(NamedTuple):
+    """What :func:`projected_stages` returns: the projected velocity after the last stage, the
+    step's pressure ``p = sum_i w_i phi_i / dt``, the weights ``w_i = prod_{j>i} b_j`` with which
+    stage ``i``'s impulses enter ``u^{n+1}``, and the largest ``|div u - target|`` over the stages."""
+
+    u: tuple
+    p: jax.Array
+    weights: list
+    max_div: jax.Array
+
+
+def projected_stages(u0, t0, dt, grid: Grid, prm: FlowParams, config: StepConfig, p_last,
+                     constrain: Callable | None = None) -> Stages:
+    """The Runge-Kutta stages of one step in SSP form (``v_i = a_i u0 + b_i (v_{i-1} + dt R(v_{i-1}))``),
+    each followed by its boundary faces, ``constrain`` and a projection (:func:`stage_projection`).
+
+    ``constrain(i, v, t_i) -> (v, target)`` is where immersed bodies act on stage ``i``: it returns
+    the penalised velocity and the divergence target of the projection (``None``: zero).  The
+    fluid step penalises given masks (:func:`step`); the coupled step solves the bodies' motion
+    there (``finray.coupling.coupled_step``).
+    """
+    a_s, b_s, c_s = _TABLEAUX[config.time_scheme]
+    v = u0
+    t_prev = t0
+    phis, divs = [], []
+    for i in range(len(a_s)):
+        R = momentum_rhs(v, grid, t_prev, prm.nu, prm.frame_velocity, config.advection)
+        v = tuple(a_s[i] * x0 + b_s[i] * (x + dt * r) for x0, x, r in zip(u0, v, R))
+        t_i = t0 + c_s[i] * dt
+        v = set_boundary_faces(v, grid, t_i)
+        target = None
+        if constrain is not None:
+            v, target = constrain(i, v, t_i)
+        v, phi = stage_projection(v, grid, target, config, i, dt, p_last, phis[-1] if phis else None)
+        dv = divergence(v, grid)
+        divs.append(_max_magnitude(dv if target is None else dv - target))
+        phis.append(phi)
+        t_prev = t_i
+    n = len(a_s)
+    w = [float(np.prod(b_s[i + 1:])) for i in range(n)]
+    p = sum(wi * phi for wi, phi in zip(w, phis)) / dt
+    return Stages(v, p, w, jnp.max(jnp.stack(divs)))
+
+
 def step(state: FlowState, dt, grid: Grid, prm: FlowParams, bodies: immersed.Bodies | None = None,
          config: StepConfig = StepConfig(), bodies_prev: immersed.Bodies | None = None):
     """Advance ``state`` by ``dt``; returns ``(new_state, StepInfo)``.
@@ -292,42 +336,30 @@ def step(state: FlowState, dt, grid: Grid, prm: FlowParams, bodies: immersed.Bod
     forces computed; ``bodies_prev`` (the same bodies at ``t``), if given, adds the unsteady
     internal-momentum term ``rho d/dt sum chi u_s h^d`` to the momentum-exchange force.
     """
-    a_s, b_s, c_s = _TABLEAUX[config.time_scheme]
     dt = jnp.asarray(dt, grid.dtype)
-    t0 = state.t
-    un = immersed.union(bodies, grid) if bodies is not None else None
-    target = immersed.divergence_source(bodies, un, grid) if bodies is not None else None
-    u0 = state.u
-    v = u0
-    t_prev = t0
-    phis, incs, divs = [], [], []
-    for i in range(len(a_s)):
-        R = momentum_rhs(v, grid, t_prev, prm.nu, prm.frame_velocity, config.advection)
-        v = tuple(a_s[i] * x0 + b_s[i] * (x + dt * r) for x0, x, r in zip(u0, v, R))
-        t_i = t0 + c_s[i] * dt
-        v = set_boundary_faces(v, grid, t_i)
-        if bodies is not None:
+    constrain, incs = None, []
+    if bodies is not None:
+        un = immersed.union(bodies, grid)
+        target = immersed.divergence_source(bodies, un, grid)
+
+        def constrain(i, v, t_i):
             v, inc = immersed.penalize(v, un, dt, config.lam)
             incs.append(inc)
-        v, phi = stage_projection(v, grid, target, config, i, dt, state.p, phis[-1] if phis else None)
-        dv = divergence(v, grid)
-        divs.append(_max_magnitude(dv if target is None else dv - target))
-        phis.append(phi)
-        t_prev = t_i
-    n = len(a_s)
-    w = [float(np.prod(b_s[i + 1:])) for i in range(n)]
-    p = sum(wi * phi for wi, phi in zip(w, phis)) / dt
+            return v, target
+
+    st = projected_stages(state.u, state.t, dt, grid, prm, config, state.p, constrain)
+    v, p, w = st.u, st.p, st.weights
     forces = None
     if bodies is not None:
-        inc = tuple(sum(w[i] * incs[i][a] for i in range(n)) for a in range(grid.ndim))
+        inc = tuple(sum(w[i] * incs[i][a] for i in range(len(w))) for a in range(grid.ndim))
         Fpen, Mpen = immersed.penalty_forces(inc, dt, bodies, un, grid, prm.rho)
         if bodies_prev is not None:
             dF, dM = _internal_momentum_rate(bodies, bodies_prev, grid, dt, prm.rho)
             Fpen, Mpen = Fpen + dF, Mpen + dM
         Fp, Fv, Mp, Mv = immersed.surface_forces(v, p, bodies, un, grid, prm.nu, prm.rho, config.lift)
         forces = immersed.Forces(Fp, Fv, Fpen, Mp, Mv, Mpen)
-    new = FlowState(v, p, t0 + dt)
-    return new, StepInfo(new.t, _max_abs(v), jnp.max(jnp.stack(divs)), forces)
+    new = FlowState(v, p, state.t + dt)
+    return new, StepInfo(new.t, _max_abs(v), st.max_div, forces)
 
 
 def _internal_momentum_rate(b1, b0, grid, dt, rho):

@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from finray.fluid import flow, immersed
+from finray.fluid import flow, immersed, poisson
 from finray.fluid.grid import Grid, inflow, noslip
 
 TWO_PI = 2 * np.pi
@@ -155,17 +155,22 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
             "ns_per_cell_step": wall / steps / g.ncells * 1e9}
 
 
+def _cost_grid(shape, bcs, dtype) -> Grid:
+    """The unit box of ``shape`` cells; by default a lid-driven cavity (walls, the lid moving)."""
+    d = len(shape)
+    if bcs is None:
+        bcs = [("noslip", "noslip")] * (d - 1) + [("noslip", noslip((1.0,) + (0.0,) * (d - 1)))]
+    return Grid(shape, 1.0 / shape[0], bcs, dtype=dtype)
+
+
 def step_cost(shape, bcs=None, dtype=jnp.float32, n_steps: int = 20, repeats: int = 3,
               config: flow.StepConfig = flow.StepConfig()):
     """Nanoseconds per cell per step (RK2: two stages, each with an exact projection; in float32
     by default warm-started from the previous pressure, ``flow.stage_projection``) and compiled
     bytes per cell."""
-    d = len(shape)
-    if bcs is None:
-        bcs = [("noslip", "noslip")] * (d - 1) + [("noslip", noslip((1.0,) + (0.0,) * (d - 1)))]
-    g = Grid(shape, 1.0 / shape[0], bcs, dtype=dtype)
+    g = _cost_grid(shape, bcs, dtype)
     key = jax.random.PRNGKey(0)
-    u = tuple(0.1 * jax.random.normal(jax.random.fold_in(key, a), g.face_shape(a), dtype) for a in range(d))
+    u = tuple(0.1 * jax.random.normal(jax.random.fold_in(key, a), g.face_shape(a), dtype) for a in range(g.ndim))
     st = flow.initial_state(g, u)
     prm = flow.params(g, 1e-3)
     dt = 0.2 * g.h
@@ -186,6 +191,24 @@ def step_cost(shape, bcs=None, dtype=jnp.float32, n_steps: int = 20, repeats: in
     return {"shape": list(shape), "cells": g.ncells, "refine": config.refine,
             "ns_per_cell_step": best / n_steps / g.ncells * 1e9,
             "bytes_per_cell": None if nbytes is None else nbytes / g.ncells,
+            "device": str(jax.devices()[0])}
+
+
+def solve_cost(shape, bcs=None, dtype=jnp.float32, repeats: int = 5):
+    """Nanoseconds per cell of one exact pressure solve (``poisson.solve_poisson``: the spectral
+    transforms and the division by the eigenvalues) on the grid of :func:`step_cost`, best of
+    ``repeats``. A step with ``k`` projections costs at least ``k`` of these: the floor the
+    transforms set under ``ns_per_cell_step``."""
+    g = _cost_grid(shape, bcs, dtype)
+    f = jax.random.normal(jax.random.PRNGKey(1), g.shape, dtype)
+    solve = jax.jit(lambda f: poisson.solve_poisson(f, g)).lower(f).compile()
+    jax.block_until_ready(solve(f))
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(solve(f))
+        best = min(best, time.perf_counter() - t0)
+    return {"shape": list(shape), "cells": g.ncells, "ns_per_cell_solve": best / g.ncells * 1e9,
             "device": str(jax.devices()[0])}
 
 
