@@ -84,6 +84,7 @@ def _cmd_run(args) -> int:
 
     out = Path(args.out) if args.out else Path("results") / name
     if sweep is None:
+        _check_writable(out)
         if progress:
             print(f"finray: running {name}{' (quick)' if args.quick else ''} -> {out}", file=sys.stderr)
         data = run(out, overrides)
@@ -93,6 +94,17 @@ def _cmd_run(args) -> int:
             print(f"finray: wrote {out}: {files}", file=sys.stderr)
         return 0
     return _run_sweep(name, out, overrides, sweep, run, progress, check)
+
+
+def _check_writable(out: Path) -> None:
+    """Fail before anything is compiled or run when the output folder cannot be written."""
+    probe = out / ".finray-write-test"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise FinrayError(f"cannot write into the output folder {out}: {exc.strerror or exc}") from None
 
 
 def _run_sweep(name, out: Path, overrides: dict, sweep, run, progress: bool, check) -> int:
@@ -114,6 +126,7 @@ def _run_sweep(name, out: Path, overrides: dict, sweep, run, progress: bool, che
             check({**overrides, key: value})
         except FinrayError as exc:
             raise FinrayError(f"--sweep {key}={text}: {exc}") from None
+    _check_writable(out)
     record = {"case": name, "key": key, "values": [v for _, v in values], "overrides": overrides, "runs": []}
     out.mkdir(parents=True, exist_ok=True)
     for (text, value), folder in zip(values, folders):
@@ -166,6 +179,12 @@ def _cmd_animate(args) -> int:
     from finray.io.vtk import read_pvd, read_vti
     from finray.runner import PVD
 
+    if args.fps < 1:
+        raise FinrayError(f"--fps must be a whole number of frames per second, at least 1, got {args.fps}")
+    if not args.vmax > 0:
+        raise FinrayError(f"--vmax must be positive (the colour range is -VMAX..VMAX), got {args.vmax}")
+    if args.out and Path(args.out).suffix.lower() != ".gif":
+        raise FinrayError(f"--out {args.out}: the animation is a GIF; give a file name ending in .gif")
     pvd = Path(args.dir) / PVD
     if not pvd.exists():
         raise FinrayError(f"{args.dir} has no field snapshots ({PVD}); run with --snapshots N")
@@ -247,6 +266,10 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("finray: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:  # a file that cannot be read or written (missing, no permission, disk full)
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"finray: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -110,3 +110,13 @@ def test_a_bad_sweep_value_stops_the_sweep_before_any_run(tmp_path, capsys, case
     err = capsys.readouterr().err
     assert "--sweep fluid.density=abc" in err and "expected a number" in err
     assert not out.exists()
+
+
+def test_an_output_folder_that_cannot_be_written_is_refused_before_the_run(tmp_path, capsys):
+    path = tmp_path / "three.toml"
+    main(["new", "three-link", str(path)])
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert main(["run", str(path), "--quick", "--quiet", "--out", str(blocker / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot write into the output folder" in err and "Traceback" not in err

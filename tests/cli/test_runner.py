@@ -214,6 +214,16 @@ def test_animate_writes_one_frame_per_snapshot(reference):
         assert gif.n_frames == 2
 
 
+@pytest.mark.parametrize("args,message", [
+    (["--fps", "0"], "--fps must be"),
+    (["--vmax", "-1"], "--vmax must be positive"),
+    (["--out", "movie.mp4"], "give a file name ending in .gif"),
+])
+def test_animate_refuses_bad_options(reference, capsys, args, message):
+    assert main(["animate", str(reference), *args]) == 2
+    assert message in capsys.readouterr().err
+
+
 # --------------------------------------------------------------------------- the command line
 
 CLI_TINY = [f"--set={k}={v}" for k, v in TINY.items()]
