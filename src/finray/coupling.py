@@ -446,16 +446,45 @@ def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, m
     solid = np.asarray(chi) >= 0.5
     for a_, ja in enumerate(shaped):
         for b_, jb in enumerate(shaped[a_ + 1:], start=a_ + 1):
+            both = solid[a_] & solid[b_]
+            n = int(np.count_nonzero(both))
+            if not n:
+                continue
             if model.parent[ja] == jb or model.parent[jb] == ja:
-                continue  # neighbours overlap at their joint by design
-            n = int(np.count_nonzero(solid[a_] & solid[b_]))
-            if n:
-                raise ModelError(f"bodies {model.names[ja]!r} and {model.names[jb]!r} overlap in {n} cells at the start")
+                # neighbours may overlap at their joint (rounded segment ends, a fin's root in the body)
+                parent, child = (ja, jb) if model.parent[jb] == ja else (jb, ja)
+                sp, sc = (solid[a_], solid[b_]) if parent == ja else (solid[b_], solid[a_])
+                reach, allowed = _joint_overlap(model, grid, np.asarray(poses), parent, child, sp, sc)
+                if reach <= allowed:
+                    continue
+                raise ModelError(
+                    f"bodies {model.names[ja]!r} and {model.names[jb]!r} overlap in {n} cells at the start, up to "
+                    f"{reach / grid.h:.1f} cells from their hinge; at a joint they may overlap within "
+                    f"{allowed / grid.h:.1f} cells of it (the hinge's depth in the deeper body plus 2 cells): check the "
+                    f"hinge position and the child's offset")
+            raise ModelError(f"bodies {model.names[ja]!r} and {model.names[jb]!r} overlap in {n} cells at the start")
     plan = windows if windows is not None else win.plan_windows(grid, shapes, names=model.names)
     edge = np.asarray(window_masks(grid, plan, shapes, poses, state.t, shift=mask_shift).edge)
     for k in range(len(shaped)):
         if edge[k] > 0:
             raise ModelError(_window_message(model, grid, plan, shaped, k, "at the start"))
+
+
+def _joint_overlap(model: Model, grid: Grid, poses, parent: int, child: int, solid_parent, solid_child):
+    """How far the overlap of a parent and its child (cells where both masks are >= 1/2) reaches
+    from their hinge, and how far a joint overlap may reach: the hinge point's depth inside the
+    deeper of the two bodies (its distance to the nearest cell outside that body) plus two cells.
+    The hinge point is the hinge frame's origin in 2D, the point of the hinge axis nearest to the
+    child's origin in 3D."""
+    d = grid.ndim
+    H = poses[parent] @ np.asarray(model.parent_pose[child])
+    c = H[:d, d]
+    if d == 3:
+        z = H[:3, 2]
+        c = c + z * float(z @ (poses[child][:3, 3] - c))
+    r = np.sqrt(sum((np.asarray(x) - c[a]) ** 2 for a, x in enumerate(grid.cell_centers())))
+    depth = max(float(r[~solid].min()) if (~solid).any() else 0.0 for solid in (solid_parent, solid_child))
+    return float(r[solid_parent & solid_child].max()), depth + 2.0 * grid.h
 
 
 def _window_message(model: Model, grid: Grid, plan: win.WindowPlan, shaped, k: int, when: str) -> str:

@@ -121,6 +121,14 @@ def test_bad_coupled_input_gives_clear_errors():
     shapes = tuple(geo.Ellipse(1.0, 0.3) for _ in range(3))
     with pytest.raises(ModelError, match="bodies 'left' and 'right' overlap in"):
         coupling.validate_swimmer(twins, shapes, grid, initial_state(twins))
+    # a child placed too close to its parent: they overlap far beyond their joint (the three-link's
+    # links meet 0.1 a outside each tip; here the link sits 0.7 a from the middle one instead of 1.2 a)
+    links = tuple(geo.Ellipse(1.0, 0.1) for _ in range(3))
+    close = build_model([Body("B0", e), Body("B1", e), Body("B2", e)], [-1, 0, 0],
+                        [None, Hinge.at([-0.6, 0.0], [-0.1, 0.0]), Hinge.at([0.6, 0.0], [0.6, 0.0])], dim=2)
+    with pytest.raises(ModelError, match=r"bodies 'B0' and 'B1' overlap in \d+ cells at the start, up to 7\.\d cells "
+                       r"from their hinge; at a joint they may overlap within 3\.\d cells"):
+        coupling.validate_swimmer(close, links, grid, initial_state(close))
     bad = build_model([Body("c", inertia.direct(0.0, [0, 0], 0.0, volume=1.0)), Body("d", inertia.ellipse(1, 1, 1))],
                       [-1, 0], [None, None], dim=2, fluid_density=1.0)
     with pytest.raises(ModelError, match="density ratio must be positive"):
