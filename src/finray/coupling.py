@@ -442,7 +442,8 @@ def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, m
     shaped = [j for j, s in enumerate(shapes) if s is not None]
     d = grid.ndim
     vel = tuple(jnp.zeros((len(shaped),) + grid.face_shape(a), grid.dtype) for a in range(d))
-    validate_bodies(grid, immersed.Bodies(chi, vel, jnp.zeros((len(shaped), d), grid.dtype)))
+    validate_bodies(grid, immersed.Bodies(chi, vel, jnp.zeros((len(shaped), d), grid.dtype)),
+                    names=[model.names[j] for j in shaped])
     solid = np.asarray(chi) >= 0.5
     for a_, ja in enumerate(shaped):
         for b_, jb in enumerate(shaped[a_ + 1:], start=a_ + 1):

@@ -110,6 +110,12 @@ def test_bad_coupled_input_gives_clear_errors():
     coupling.validate_swimmer(model, ok, grid, s)
     with pytest.raises(ModelError, match=r"2\.40 cells thick .* at least 3 cells with mask_shift = 0\.5"):
         coupling.validate_swimmer(model, ok, grid, s, mask_shift=0.5)
+    # a swimmer placed across the domain's edge: the message names the body
+    from finray.fluid.grid import FluidError
+
+    walls = Grid(grid.shape, grid.h, [("noslip", "noslip")] * 2, origin=grid.origin)
+    with pytest.raises(FluidError, match="body 'B1' reaches the domain boundary x-"):
+        coupling.validate_swimmer(model, ok, walls, initial_state(model, position=[-1.9, 0.0]))
     with pytest.raises(ModelError, match="got 2 shapes for 3 bodies"):
         coupling.simulate_coupled(model, thin[:2], grid, prm, s, 0.01, 1)
     # two sibling fins hinged at the same place: not neighbours, they overlap

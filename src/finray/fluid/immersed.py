@@ -106,8 +106,10 @@ def make_bodies(grid: Grid, chis, velocities, centers) -> Bodies:
     return Bodies(chi, vel, jnp.asarray(np.asarray(centers, dtype=float), dt).reshape(len(chis), grid.ndim))
 
 
-def validate_bodies(grid: Grid, bodies: Bodies, min_cells: float = 1.0) -> None:
+def validate_bodies(grid: Grid, bodies: Bodies, min_cells: float = 1.0, names=None) -> None:
     """Host-side checks: right shapes, mask in [0, 1], body inside the domain and resolved.
+
+    ``names`` (one per body) name the bodies in the messages; by default their indices.
 
     A body must not touch a non-periodic boundary (its mask must vanish in the outermost cell
     layer), must have cells with ``chi >= 1/2`` and a thickness ``2 V / S`` (the thickness of a
@@ -125,6 +127,7 @@ def validate_bodies(grid: Grid, bodies: Bodies, min_cells: float = 1.0) -> None:
         raise FluidError("body masks must be finite and within [0, 1]")
     for k in range(chi.shape[0]):
         c = chi[k]
+        k = k if names is None else repr(names[k])
         if c.max() < 0.5:
             raise FluidError(f"body {k} is outside the domain or thinner than the grid can represent "
                              f"(its mask never reaches 1/2 on this grid)")
