@@ -126,9 +126,8 @@ def _run_sweep(name, out: Path, overrides: dict, sweep, run, progress: bool, che
             check({**overrides, key: value})
         except FinrayError as exc:
             raise FinrayError(f"--sweep {key}={text}: {exc}") from None
-    _check_writable(out)
+    _check_writable(out)  # makes the folder
     record = {"case": name, "key": key, "values": [v for _, v in values], "overrides": overrides, "runs": []}
-    out.mkdir(parents=True, exist_ok=True)
     for (text, value), folder in zip(values, folders):
         sub = out / folder
         if progress:

@@ -445,6 +445,7 @@ def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, m
     validate_bodies(grid, immersed.Bodies(chi, vel, jnp.zeros((len(shaped), d), grid.dtype)),
                     names=[model.names[j] for j in shaped])
     solid = np.asarray(chi) >= 0.5
+    poses_np = np.asarray(poses)
     for a_, ja in enumerate(shaped):
         for b_, jb in enumerate(shaped[a_ + 1:], start=a_ + 1):
             both = solid[a_] & solid[b_]
@@ -454,8 +455,7 @@ def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, m
             if model.parent[ja] == jb or model.parent[jb] == ja:
                 # neighbours may overlap at their joint (rounded segment ends, a fin's root in the body)
                 parent, child = (ja, jb) if model.parent[jb] == ja else (jb, ja)
-                sp, sc = (solid[a_], solid[b_]) if parent == ja else (solid[b_], solid[a_])
-                reach, allowed = _joint_overlap(model, grid, np.asarray(poses), parent, child, sp, sc)
+                reach, allowed = _joint_overlap(model, grid, poses_np, parent, child, solid[a_], solid[b_])
                 if reach <= allowed:
                     continue
                 raise ModelError(
@@ -471,8 +471,9 @@ def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, m
             raise ModelError(_window_message(model, grid, plan, shaped, k, "at the start"))
 
 
-def _joint_overlap(model: Model, grid: Grid, poses, parent: int, child: int, solid_parent, solid_child):
-    """How far the overlap of a parent and its child (cells where both masks are >= 1/2) reaches
+def _joint_overlap(model: Model, grid: Grid, poses, parent: int, child: int, solid_a, solid_b):
+    """How far the overlap of a parent and its child (``solid_a``, ``solid_b``: their cells with
+    masks >= 1/2, in either order) reaches
     from their hinge, and how far a joint overlap may reach: the hinge point's depth inside the
     deeper of the two bodies (its distance to the nearest cell outside that body) plus two cells.
     The hinge point is the hinge frame's origin in 2D, the point of the hinge axis nearest to the
@@ -484,8 +485,8 @@ def _joint_overlap(model: Model, grid: Grid, poses, parent: int, child: int, sol
         z = H[:3, 2]
         c = c + z * float(z @ (poses[child][:3, 3] - c))
     r = np.sqrt(sum((np.asarray(x) - c[a]) ** 2 for a, x in enumerate(grid.cell_centers())))
-    depth = max(float(r[~solid].min()) if (~solid).any() else 0.0 for solid in (solid_parent, solid_child))
-    return float(r[solid_parent & solid_child].max()), depth + 2.0 * grid.h
+    depth = max(float(r[~solid].min()) if (~solid).any() else 0.0 for solid in (solid_a, solid_b))
+    return float(r[solid_a & solid_b].max()), depth + 2.0 * grid.h
 
 
 def _window_message(model: Model, grid: Grid, plan: win.WindowPlan, shaped, k: int, when: str) -> str:

@@ -51,7 +51,7 @@ class Case:
         """
         if self.sweep is not None and self.sweep[0] not in (overrides or {}):
             return self._run_sweep(Path(out_dir), quick, dict(overrides or {}), progress, run_options)
-        if self.case_file is not None and (self.builder is None or _dotted(overrides or {})):
+        if self._through_case_file(overrides):
             from finray.casefile import shipped_case_text
             from finray.casefile.run import run_case_file
 
@@ -68,11 +68,16 @@ class Case:
         runner.run_setup(self.builder(params), Path(out_dir), progress=progress, metadata=meta, **run_options)
         return self.report(out_dir)
 
+    def _through_case_file(self, overrides: dict | None) -> bool:
+        """Whether the case is built from its shipped case file: it has no builder, or the
+        overrides name case-file fields."""
+        return self.case_file is not None and (self.builder is None or _dotted(overrides or {}))
+
     def check(self, quick: bool = False, overrides: dict | None = None) -> None:
         """Validate ``overrides`` as :meth:`run` does before it starts, without running
         (:class:`~finray.errors.CaseError` on bad input): the case file's schema for case-file
         fields, the defaults' names and types for flat parameters."""
-        if self.case_file is not None and (self.builder is None or _dotted(overrides or {})):
+        if self._through_case_file(overrides):
             from finray.casefile import load_case, shipped_case_text
 
             load_case(shipped_case_text(self.name), overrides, quick, label=f"case file {self.case_file}")
@@ -125,7 +130,7 @@ class Case:
 
     def build(self, quick: bool = False, overrides: dict | None = None):
         """The :class:`~finray.setup.CoupledSetup` of a coupled case (None for other cases)."""
-        if self.case_file is not None and (self.builder is None or _dotted(overrides or {})):
+        if self._through_case_file(overrides):
             from finray.casefile import load_setup, shipped_case_text
 
             return load_setup(shipped_case_text(self.name), overrides, quick, label=f"case file {self.case_file}")

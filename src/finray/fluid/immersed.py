@@ -127,9 +127,9 @@ def validate_bodies(grid: Grid, bodies: Bodies, min_cells: float = 1.0, names=No
         raise FluidError("body masks must be finite and within [0, 1]")
     for k in range(chi.shape[0]):
         c = chi[k]
-        k = k if names is None else repr(names[k])
+        label = k if names is None else repr(names[k])
         if c.max() < 0.5:
-            raise FluidError(f"body {k} is outside the domain or thinner than the grid can represent "
+            raise FluidError(f"body {label} is outside the domain or thinner than the grid can represent "
                              f"(its mask never reaches 1/2 on this grid)")
         for a in range(grid.ndim):
             if grid.is_periodic(a):
@@ -137,14 +137,14 @@ def validate_bodies(grid: Grid, bodies: Bodies, min_cells: float = 1.0, names=No
             for side, name in ((0, "-"), (1, "+")):
                 layer = np.take(c, 0 if side == 0 else c.shape[a] - 1, axis=a)
                 if layer.max() > 0:
-                    raise FluidError(f"body {k} reaches the domain boundary {'xyz'[a]}{name}: "
+                    raise FluidError(f"body {label} reaches the domain boundary {'xyz'[a]}{name}: "
                                      f"it is (partly) outside the domain")
         inside = np.count_nonzero(c >= 0.5) * grid.h ** grid.ndim
         band = np.count_nonzero((c > 0.02) & (c < 0.98)) * grid.h ** grid.ndim
         surface = band / (1.8 * grid.h)  # the band is ~1.8 cells wide for width = 1
         thickness = 2.0 * inside / max(surface, 1e-300) / grid.h
         if thickness < min_cells:
-            raise FluidError(f"body {k} is about {thickness:.1f} cells thick (2 V/S); the grid is too "
+            raise FluidError(f"body {label} is about {thickness:.1f} cells thick (2 V/S); the grid is too "
                              f"coarse for it (need at least {min_cells})")
 
 
