@@ -18,7 +18,7 @@ demo: $(STAMP)
 	$(BIN)/finray run three-link --quick --out results/three-link
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --maxprocesses=4 --dist loadfile
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/mbd_step.py

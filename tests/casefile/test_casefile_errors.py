@@ -172,3 +172,15 @@ def test_cli_prints_the_error_without_traceback(tmp_path):
     assert r.returncode == 2
     assert "bodies[1].hinge.law.type = 'sinewave': unknown type" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_set_may_replace_a_field_that_is_wrong_in_the_file(tmp_path):
+    # the file is validated once, after the overrides: --set can fix a bad field ...
+    p = tmp_path / "three.toml"
+    p.write_text(MINIMAL.replace("amplitude = 0.5", "amplitude = 'x'"))
+    spec = load_case(p, {"bodies.B1.hinge.law.amplitude": 0.25})
+    assert spec.bodies[1].hinge.law.amplitude == 0.25
+    # ... but an unrelated --set does not hide it, and the message says which input was read
+    with pytest.raises(CaseError, match=r"^case file .*three\.toml \(with --set\): bodies\[1\]\.hinge\.law\.amplitude"
+                                        r" = 'x': expected a number$"):
+        load_case(p, {"time.periods": 2.0})

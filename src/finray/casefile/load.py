@@ -2,7 +2,8 @@
 
 ``load_case(source, overrides, quick)`` reads TOML (a path, or the text itself),
 applies the ``[quick]`` table when asked, then the dotted-key overrides
-(``--set domain.cells_per_length=48``), and validates the result against
+(``--set domain.cells_per_length=48``), and validates the result (once, so ``--set`` may
+replace a field that is wrong in the file) against
 :class:`~finray.casefile.schema.CaseSpec`. Every problem is raised as one
 :class:`~finray.errors.CaseError` whose lines name the field, the value and what
 was expected; nothing is ever evaluated as code (values of ``--set`` are read as
@@ -151,20 +152,20 @@ def load_case(source: str | Path, overrides: Mapping[str, Any] | None = None, qu
     then names the same file)."""
     raw, label = read_case(source, label)
     folder = Path(source).parent if _is_file_source(source) else None
-    spec = _validate(_resolve_mesh_files(raw, folder), label)
+    table = raw.get("quick")
     note = ""
     try:
-        if quick and spec.quick:
-            raw = apply_overrides(raw, spec.quick, what="[quick]")
+        if quick and isinstance(table, dict) and table:
+            raw = apply_overrides(raw, table, what="[quick]")
             note = " (with --quick)"
         if overrides:
             raw = apply_overrides(raw, overrides)
             note += " (with --set)"
     except CaseError as exc:
         raise CaseError(f"{label}: {exc}") from None
-    if note:
-        spec = _validate(_resolve_mesh_files(raw, folder), label, note)
-    return spec
+    # validated once, with the overrides applied: a field that --set replaces may be wrong
+    # in the file (a case file that only runs with its --set values is still rejected without them)
+    return _validate(_resolve_mesh_files(raw, folder), label, note)
 
 
 def _resolve_mesh_files(raw, folder: Path | None):
