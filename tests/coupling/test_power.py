@@ -223,15 +223,11 @@ def test_energy_balance_of_the_swimmer_over_a_period(swimmer_run):
     one-field scheme the actuators' work P_in (the projection's constraint torques, eq. 34) goes to
     the whole momentum field; the fluid outside the masks receives -P_h, less by what the scheme
     dissipates numerically: mostly the penalisation, whose reset of the partly solid faces of the
-    smeared interface band to the solid velocity loses energy every stage (about 25% of P_in at
-    a/24; 93% of that loss is on faces with chi < 0.99), plus upwinding and the projections.
-    A first-order effect in h: benchmarks/energy_balance.py (2 periods) measures the shortfall at
-    45.1, 31.4, 25.0 and 18.7% for a/16, 24, 32, 48 (observed order 0.9 to 0.7), and 51.9, 41.3,
-    30.5% for the paper's aspect ratio 10 at a/24, 32, 48.
-
-    (Those figures are with the pressure of the surface-stress integral taken inside the band.
-    With the lifted-surface pressure now used, tests/fluid and docs/fluid.md, the shortfall here is
-    18%.)
+    smeared interface band to the solid velocity loses energy every stage, plus upwinding and
+    the projections. It falls with h: benchmarks/energy_balance.py (2 periods, docs/power.md)
+    measures 27.9, 17.5, 15.3, 12.5, 10.7, 9.1 and 8.4% for a/16, 24, 32, 48, 64, 96 and 128
+    (observed order 1.2, then 0.5 to 0.6), and 37.0, 26.0, 17.7, 13.6 and 10.6% for the paper's
+    aspect ratio 10 at a/24, 32, 48, 64 and 96.
 
     Asserted: the shortfall is positive (power is lost, never created) and below 30% (measured
     18% here); and the power reaching the fluid, measured twice independently, agrees roughly: the
