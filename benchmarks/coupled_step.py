@@ -24,7 +24,6 @@ import argparse
 import math
 import os
 import platform
-import time
 
 import jax
 import jax.numpy as jnp
@@ -36,6 +35,7 @@ from finray.bodies import window as win
 from finray.bodies.deform import FinRays, RayPolynomial
 from finray.fluid import flow
 from finray.fluid.grid import Grid
+from finray.fluid.validation import _best_time
 from finray.mbd import Body, Hinge, build_model, inertia, initial_state
 from finray.mbd.motion import MidlineHingeAngle
 
@@ -64,16 +64,6 @@ def fin3d():
     return model, (geo.Ellipsoid(0.5, 0.15, 0.12), fin)
 
 
-def best(fn, repeats=3):
-    jax.block_until_ready(fn())
-    t = math.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        t = min(t, time.perf_counter() - t0)
-    return t
-
-
 def best_pair(f, g, repeats=5):
     """Best times of ``f`` and ``g``, run alternately, and the ratio ``f/g`` of each pair."""
     jax.block_until_ready(f())
@@ -81,7 +71,7 @@ def best_pair(f, g, repeats=5):
     tf = tg = math.inf
     ratios = []
     for _ in range(repeats):
-        a, b = best(f, 1), best(g, 1)
+        a, b = _best_time(f, 1), _best_time(g, 1)
         tf, tg = min(tf, a), min(tg, b)
         ratios.append(a / b)
     return tf, tg, ratios
