@@ -17,4 +17,3 @@ def _free_compiled_code():
     jax.clear_caches()
     gc.collect()
 
-
