@@ -35,7 +35,7 @@ from finray.bodies import window as win
 from finray.bodies.deform import FinRays, RayPolynomial
 from finray.fluid import flow
 from finray.fluid.grid import Grid
-from finray.fluid.validation import _best_time
+from finray.fluid.validation import best_time
 from finray.mbd import Body, Hinge, build_model, inertia, initial_state
 from finray.mbd.motion import MidlineHingeAngle
 
@@ -71,7 +71,7 @@ def best_pair(f, g, repeats=5):
     tf = tg = math.inf
     ratios = []
     for _ in range(repeats):
-        a, b = _best_time(f, 1), _best_time(g, 1)
+        a, b = best_time(f, 1), best_time(g, 1)
         tf, tg = min(tf, a), min(tg, b)
         ratios.append(a / b)
     return tf, tg, ratios

@@ -260,8 +260,9 @@ def test_inverse_dynamics_torque_against_the_projection_torque(swimmer_run):
     surface-stress loads (the first-order thickening of a penalised body; see also
     tests/fluid/test_immersed.py, added mass of a disk). Least-squares ratio 0.75 and 0.74 here;
     benchmarks/energy_balance.py (hinges 1 and 2) gives 0.74/0.78, 0.83/0.85, 0.87/0.89, 0.91/0.91
-    and 0.94/0.94 at a/16, 24, 32, 48 and 128, rising towards 1: asserted between 0.6 and 0.9. The inverse-dynamics force on the free base (should vanish) is 8% of the rms
-    hydrodynamic force on the bodies: asserted below 15%."""
+    and 0.94/0.94 at a/16, 24, 32, 48 and 128, rising towards 1: asserted between 0.6 and 0.9.
+    The inverse-dynamics force on the free base (should vanish) is 8% of the rms hydrodynamic
+    force on the bodies: asserted below 15%."""
     model, shapes, info, fe, times, T = swimmer_run
     W = power.hydrodynamic_wrenches(model, shapes, info.forces).total
     tau_id, base = power.inverse_dynamics_torques(model, info.state, W)

@@ -155,7 +155,7 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
             "ns_per_cell_step": wall / steps / g.ncells * 1e9}
 
 
-def _best_time(fn, repeats: int) -> float:
+def best_time(fn, repeats: int) -> float:
     """The shortest of ``repeats`` wall times of ``fn()`` (seconds, until its result is ready)."""
     best = np.inf
     for _ in range(repeats):
@@ -188,7 +188,7 @@ def step_cost(shape, bcs=None, dtype=jnp.float32, n_steps: int = 20, repeats: in
     mem = compiled.memory_analysis()
     st = compiled(st, dt, g, prm, None)[0]  # timed from a running state: warm starts have a pressure
     jax.block_until_ready(st)
-    best = _best_time(lambda: compiled(st, dt, g, prm, None), repeats)
+    best = best_time(lambda: compiled(st, dt, g, prm, None), repeats)
     nbytes = None
     if mem is not None:
         nbytes = (mem.temp_size_in_bytes + mem.argument_size_in_bytes + mem.output_size_in_bytes
@@ -208,7 +208,7 @@ def solve_cost(shape, bcs=None, dtype=jnp.float32, repeats: int = 5):
     f = jax.random.normal(jax.random.PRNGKey(1), g.shape, dtype)
     solve = jax.jit(lambda f: poisson.solve_poisson(f, g)).lower(f).compile()
     jax.block_until_ready(solve(f))
-    best = _best_time(lambda: solve(f), repeats)
+    best = best_time(lambda: solve(f), repeats)
     return {"shape": list(shape), "cells": g.ncells, "ns_per_cell_solve": best / g.ncells * 1e9,
             "device": str(jax.devices()[0])}
 
