@@ -184,3 +184,20 @@ def test_set_may_replace_a_field_that_is_wrong_in_the_file(tmp_path):
     with pytest.raises(CaseError, match=r"^case file .*three\.toml \(with --set\): bodies\[1\]\.hinge\.law\.amplitude"
                                         r" = 'x': expected a number$"):
         load_case(p, {"time.periods": 2.0})
+
+
+@pytest.mark.parametrize("quick_table", [
+    '[quick]\n"domain.cells_per_length" = 16\n"time.periods" = 0.5\n"bodies.B1.hinge.law.amplitude" = 0.25\n',
+    '[quick]\ndomain.cells_per_length = 16\ntime.periods = 0.5\nbodies.B1.hinge.law.amplitude = 0.25\n',
+    '[quick.domain]\ncells_per_length = 16\n[quick.time]\nperiods = 0.5\n'
+    '[quick.bodies.B1.hinge.law]\namplitude = 0.25\n',
+])
+def test_quick_table_in_any_toml_spelling_overrides_only_its_fields(quick_table):
+    # TOML reads unquoted dotted keys and [quick.x] sub-tables as nested tables; each entry
+    # is still one override, and the rest of the case's table stays (not the whole table replaced)
+    spec = load_case(MINIMAL + quick_table, quick=True)
+    assert spec.domain.cells_per_length == 16 and spec.time.periods == 0.5
+    assert tuple(spec.domain.size) == (4.0, 3.0) and spec.time.steps_per_period == 200
+    law = spec.bodies[1].hinge.law
+    assert law.amplitude == 0.25 and law.omega == 1.0
+    assert load_case(MINIMAL + quick_table).domain.cells_per_length == 10

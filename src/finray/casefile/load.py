@@ -133,6 +133,25 @@ def apply_overrides(raw: dict, overrides: Mapping[str, Any], what: str = "--set"
     return out
 
 
+def quick_overrides(table: Mapping[str, Any], prefix: str = "") -> dict:
+    """The ``[quick]`` table as dotted-key overrides.
+
+    TOML reads an unquoted dotted key (``domain.cells_per_length = 16``) or a sub-table
+    (``[quick.domain]``) as a nested table; each of its entries is one override of the case's
+    table of that name, so the rest of that table is kept. A quoted key (``"domain.h" = 0.01``,
+    ``"bodies[1].hinge.law" = {type = "sine", ...}``) sets its value whole, as ``--set`` does.
+    """
+    out: dict = {}
+    for key, value in table.items():
+        plain = _PART.match(key) is not None and "[" not in key
+        path = f"{prefix}.{key}" if prefix else key
+        if plain and isinstance(value, dict) and value:
+            out.update(quick_overrides(value, path))
+        else:
+            out[path] = value
+    return out
+
+
 def _validate(raw: dict, label: str, note: str = "") -> CaseSpec:
     try:
         return CaseSpec.model_validate(raw)
@@ -156,7 +175,7 @@ def load_case(source: str | Path, overrides: Mapping[str, Any] | None = None, qu
     note = ""
     try:
         if quick and isinstance(table, dict) and table:
-            raw = apply_overrides(raw, table, what="[quick]")
+            raw = apply_overrides(raw, quick_overrides(table), what="[quick]")
             note = " (with --quick)"
         if overrides:
             raw = apply_overrides(raw, overrides)

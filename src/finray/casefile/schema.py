@@ -22,7 +22,7 @@ Outline (units are the case's own; the shipped cases use SI or a/theta_dot_max):
     [time]       period, periods | duration, steps_per_period | dt, chunk
     [solver]     advection, time_scheme
     [output]     snapshots, checkpoint_every (chunks), checkpoint_seconds
-    [quick]      "dotted.key" = value, applied by --quick
+    [quick]      "dotted.key" = value (or dotted.key, or [quick.table]), applied by --quick
 """
 
 from __future__ import annotations
