@@ -46,8 +46,9 @@ def cpu_model():
 def compare_icofoam(n, finray_cost, steps, nprocs, variants=None):
     """icoFoam on the same n x n cavity (same dt = 0.2 h, nu = 1e-3) and the ratio of s/cell-step
     to finray's default step and to each of ``variants`` (name -> step_cost result: the step
-    with ``refine=1``, one refinement solve per projection and no warm start, and ``refine=0``,
-    two exact solves and nothing else)."""
+    with ``refine=1``, one refinement solve per projection and no warm start; ``refine=0``,
+    two exact solves and nothing else; ``one_projection``, the ``rk2-lagged-pressure`` scheme,
+    one exact solve per step)."""
     import icofoam  # benchmarks/icofoam.py, beside this script
 
     for k in nprocs:
@@ -86,30 +87,38 @@ def main(argv=None):
 
     big2d = (256, 256) if args.quick else (1024, 1024)
     big3d = (32, 32, 32) if args.quick else (128, 128, 128)  # the issue's 3D case
-    from finray.fluid.flow import StepConfig
+    from finray.fluid.flow import ONE_PROJECTION, StepConfig
+    configs = {"default": StepConfig(), "refine1": StepConfig(refine=1), "refine0": StepConfig(refine=0),
+               "one_projection": StepConfig(time_scheme=ONE_PROJECTION)}
     cost = {}
     for shape, bcs, label in [
         (big2d, None, "cavity walls (DCT x DCT)"),
         (big2d, [("periodic", "periodic")] * 2, "periodic (FFT x FFT)"),
         (big3d, None, "3D cavity walls (DCT^3)"),
     ]:
-        for cfg in (StepConfig(), StepConfig(refine=1), StepConfig(refine=0)):
+        for name, cfg in configs.items():
             t0 = time.perf_counter()
             res = V.step_cost(shape, bcs, dtype=dtype, config=cfg, repeats=5)  # best of 5
-            cost[(label, cfg.refine)] = res
+            res["step"] = f"{name} ({cfg.time_scheme}, refine={cfg.refine})"
+            cost[(label, name)] = res
             show(f"step_cost {label}", res, t0)
-        # the floor the transforms set: the default RK2 step makes two exact solves
+        # the floor the transforms set: the default RK2 step makes two exact solves, the
+        # one-projection step one
         t0 = time.perf_counter()
         res = V.solve_cost(shape, bcs, dtype=dtype, repeats=5)
         res["floor_ns_per_cell_step"] = 2 * res["ns_per_cell_solve"]
-        res["floor_share_of_step"] = res["floor_ns_per_cell_step"] / cost[(label, None)]["ns_per_cell_step"]
+        res["floor_share_of_step"] = res["floor_ns_per_cell_step"] / cost[(label, "default")]["ns_per_cell_step"]
+        res["one_projection_floor_share"] = (res["ns_per_cell_solve"]
+                                             / cost[(label, "one_projection")]["ns_per_cell_step"])
+        res["default_over_one_projection"] = (cost[(label, "default")]["ns_per_cell_step"]
+                                              / cost[(label, "one_projection")]["ns_per_cell_step"])
         show(f"solve_cost {label}", res, t0)
     if args.no_icofoam:
         print(json.dumps({"case": "icoFoam", "status": "skipped (--no-icofoam)"}), flush=True)
     else:
         walls = "cavity walls (DCT x DCT)"
-        compare_icofoam(big2d[0], cost[(walls, None)], args.icofoam_steps, args.icofoam_np,
-                        {f"refine{r}": cost[(walls, r)] for r in (1, 0)})
+        compare_icofoam(big2d[0], cost[(walls, "default")], args.icofoam_steps, args.icofoam_np,
+                        {name: cost[(walls, name)] for name in configs if name != "default"})
     if args.perf:
         return 0
 

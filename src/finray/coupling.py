@@ -290,6 +290,9 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
                                                                 names=model.names)
     shaped = [j for j, s in enumerate(shapes) if s is not None]
     d = grid.ndim
+    if config.time_scheme not in flow._TABLEAUX:
+        raise ModelError(f"time scheme {config.time_scheme!r} is for fluid-only runs: the coupled step "
+                         f"projects every stage ({', '.join(flow._TABLEAUX)})")
     a_s, b_s = flow._TABLEAUX[config.time_scheme][:2]
     dtf = jnp.asarray(dt, grid.dtype)
     mbd = advance_configuration(model, cs.mbd, dt)

@@ -116,6 +116,9 @@ def test_bad_coupled_input_gives_clear_errors():
     walls = Grid(grid.shape, grid.h, [("noslip", "noslip")] * 2, origin=grid.origin)
     with pytest.raises(FluidError, match="body 'B1' reaches the domain boundary x-"):
         coupling.validate_swimmer(model, ok, walls, initial_state(model, position=[-1.9, 0.0]))
+    with pytest.raises(ModelError, match="'rk2-lagged-pressure' is for fluid-only runs"):
+        coupling.simulate_coupled(model, ok, grid, prm, s, 0.01, 1,
+                                  config=flow.StepConfig(time_scheme=flow.ONE_PROJECTION))
     with pytest.raises(ModelError, match="got 2 shapes for 3 bodies"):
         coupling.simulate_coupled(model, thin[:2], grid, prm, s, 0.01, 1)
     # two sibling fins hinged at the same place: not neighbours, they overlap

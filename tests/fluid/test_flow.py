@@ -71,7 +71,7 @@ def test_tgv2d_central_scheme_is_second_order_and_gradient_exact():
     assert min(orders(errs)) >= 1.9, errs
 
 
-@pytest.mark.parametrize("scheme, order", [("rk2", 1.9), ("rk3", 2.9)])
+@pytest.mark.parametrize("scheme, order", [("rk2", 1.9), ("rk3", 2.9), (flow.ONE_PROJECTION, 1.9)])
 def test_tgv2d_time_order_against_semi_discrete_exact(scheme, order):
     n, nu, T = 16, 1.0, 0.32
     h = TWO_PI / n
@@ -83,19 +83,21 @@ def test_tgv2d_time_order_against_semi_discrete_exact(scheme, order):
     assert min(orders(errs)) >= order, errs
 
 
-def test_tgv2d_time_order_default_scheme_self_convergence():
+@pytest.mark.parametrize("scheme", ["rk2", flow.ONE_PROJECTION])
+def test_tgv2d_time_order_default_scheme_self_convergence(scheme):
     """Limited QUICK is not exactly gradient-preserving, so use Richardson: |u_dt - u_dt/2|."""
-    sols = [run_tgv(16, dt, 0.32, 1.0)[1].u for dt in (0.04, 0.02, 0.01, 0.005)]
+    sols = [run_tgv(16, dt, 0.32, 1.0, time_scheme=scheme)[1].u for dt in (0.04, 0.02, 0.01, 0.005)]
     d = [max_err(sols[i], sols[i + 1]) for i in range(3)]
     assert min(orders(d)) >= 1.9, d
 
 
-def test_float32_divergence_after_every_projection_and_energy_decay():
+@pytest.mark.parametrize("scheme", ["rk2", flow.ONE_PROJECTION])
+def test_float32_divergence_after_every_projection_and_energy_decay(scheme):
     nu, dt = 0.02, 0.05
     g = tgv_grid(32, jnp.float32)
     st = flow.initial_state(g, tgv(g))
     prm = flow.params(g, nu)
-    st, info = flow.run_chunk(st, dt, g, prm, 40, None, flow.StepConfig())
+    st, info = flow.run_chunk(st, dt, g, prm, 40, None, flow.StepConfig(time_scheme=scheme))
     assert st.u[0].dtype == jnp.float32
     assert float(jnp.max(info.max_div)) <= 1e-5  # every stage of every step
     T = float(st.t)
@@ -125,6 +127,37 @@ def test_float32_cavity_from_rest_warm_started_projections_keep_the_divergence_b
     assert float(plain.max_div[0]) > 2e-5  # the set-up needs what the default does
     for a, b in zip(st.u, ref.u):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=2e-6)
+    # the one-projection scheme keeps the bound too (its first step refines, as the default's)
+    one = flow.run_chunk(st0, 1e-3, g, prm, 30, None, flow.StepConfig(time_scheme=flow.ONE_PROJECTION))
+    assert float(jnp.max(one[1].max_div)) <= 1e-5
+
+
+def test_one_projection_scheme_matches_rk2_on_the_cylinder():
+    """``rk2-lagged-pressure`` (one projection per step, the predictor with the previous pressure
+    gradient) against ``rk2`` (a projection per stage) on the Re = 40 cylinder at D/10, from the
+    impulsive start to t = 4.5 at a fixed dt: the drag (surface stress) of the two schemes differs
+    by less than ``rk2``'s own change when its dt is halved (the penalised forces converge at
+    first order in dt: measured 1.692, 1.682, 1.670 for dt = 0.015, 0.0075, 0.00375 in float64;
+    the one-projection scheme 1.695, 1.685, 1.676)."""
+    from finray.fluid import immersed
+    from finray.fluid.grid import inflow
+
+    g = Grid((160, 120), 0.1, [(inflow((1.0, 0.0)), "outflow"), ("slip", "slip")], dtype=jnp.float32)
+    X, Y = g.cell_centers()
+    chi = immersed.mask_from_sdf(jnp.sqrt((X - 4.8) ** 2 + (Y - 6.0) ** 2) - 0.5, g.h)
+    b = immersed.make_bodies(g, [chi], [g.zeros_velocity()], [(4.8, 6.0)])
+    prm = flow.params(g, 1 / 40)
+
+    def drag(scheme, dt):
+        st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1))))
+        for _ in range(int(round(4.5 / dt)) // 150):
+            st, info = flow.run_chunk(st, dt, g, prm, 150, b, flow.StepConfig(time_scheme=scheme))
+        assert float(jnp.max(info.max_div)) <= 1e-5
+        return 2.0 * float(info.forces.pressure[-1, 0, 0] + info.forces.viscous[-1, 0, 0])
+
+    rk2, one, rk2_half = drag("rk2", 0.015), drag(flow.ONE_PROJECTION, 0.015), drag("rk2", 0.0075)
+    assert 1.6 < rk2 < 1.8, rk2
+    assert abs(one - rk2) < abs(rk2 - rk2_half), (rk2, one, rk2_half)
 
 
 def test_beltrami_3d_space_order():

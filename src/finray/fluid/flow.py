@@ -37,12 +37,12 @@ import numpy as np
 from finray.fluid import immersed
 from finray.fluid.advection import SCHEMES, convective_flux
 from finray.fluid.diffusion import viscous_flux
-from finray.fluid.grid import FluidError, Grid, _take, divergence, pad_component
-from finray.fluid.poisson import pressure_projection
+from finray.fluid.grid import FluidError, Grid, _take, divergence, gradient, pad_component
+from finray.fluid.poisson import pressure_projection, solve_poisson
 
 __all__ = [
     "FlowState", "FlowParams", "StepConfig", "StepInfo", "momentum_rhs", "projected_stages", "step", "run_chunk",
-    "stable_dt", "simulate", "initial_state", "params", "CFL_MAX",
+    "stable_dt", "simulate", "initial_state", "params", "CFL_MAX", "TIME_SCHEMES", "ONE_PROJECTION",
 ]
 
 #: largest advective CFL number (sum over axes of |u| dt / h) the schemes are run at
@@ -54,6 +54,11 @@ _TABLEAUX = {  # a_i, b_i, c_i (stage end times), SSP form
     "rk2": ((0.0, 0.5), (1.0, 0.5), (1.0, 1.0)),
     "rk3": ((0.0, 0.75, 1.0 / 3.0), (1.0, 0.25, 2.0 / 3.0), (1.0, 0.5, 1.0)),
 }
+#: Heun's stages with one projection per step, the predictor stage carrying the previous step's
+#: pressure gradient (:func:`_one_projection_stages`); fluid-only runs (the coupled step projects
+#: every stage)
+ONE_PROJECTION = "rk2-lagged-pressure"
+TIME_SCHEMES = (*_TABLEAUX, ONE_PROJECTION)
 
 
 class FlowState(NamedTuple):
@@ -94,8 +99,8 @@ class StepConfig:
     def __post_init__(self):
         if self.advection not in SCHEMES:
             raise FluidError(f"unknown advection scheme {self.advection!r}; valid: {', '.join(SCHEMES)}")
-        if self.time_scheme not in _TABLEAUX:
-            raise FluidError(f"unknown time scheme {self.time_scheme!r}; valid: {', '.join(_TABLEAUX)}")
+        if self.time_scheme not in TIME_SCHEMES:
+            raise FluidError(f"unknown time scheme {self.time_scheme!r}; valid: {', '.join(TIME_SCHEMES)}")
         if not self.lam > 0:
             raise FluidError(f"penalisation factor lam must be positive (inf allowed), got {self.lam}")
         if not 0.0 <= self.mask_shift <= 1.5:
@@ -305,6 +310,8 @@ def projected_stages(u0, t0, dt, grid: Grid, prm: FlowParams, config: StepConfig
     fluid step penalises given masks (:func:`step`); the coupled step solves the bodies' motion
     there (``finray.coupling.coupled_step``).
     """
+    if config.time_scheme == ONE_PROJECTION:
+        return _one_projection_stages(u0, t0, dt, grid, prm, config, p_last, constrain)
     a_s, b_s, c_s = _TABLEAUX[config.time_scheme]
     v = u0
     t_prev = t0
@@ -326,6 +333,59 @@ def projected_stages(u0, t0, dt, grid: Grid, prm: FlowParams, config: StepConfig
     w = [float(np.prod(b_s[i + 1:])) for i in range(n)]
     p = sum(wi * phi for wi, phi in zip(w, phis)) / dt
     return Stages(v, p, w, jnp.max(jnp.stack(divs)))
+
+
+def _one_projection_stages(u0, t0, dt, grid: Grid, prm: FlowParams, config: StepConfig, p_last,
+                           constrain: Callable | None = None) -> Stages:
+    """Heun's two stages with one projection per step (``ONE_PROJECTION``).
+
+    The predictor replaces the projected tendency ``P R(u^n)`` by ``R(u^n) - grad p_last``:
+
+        v_1 = u^n + dt (R(u^n) - grad p_last),
+        u^{n+1} = P[(u^n + v_1 + dt grad p_last + dt R(v_1)) / 2]   (= P[u^n + dt (R(u^n) + R(v_1))/2]),
+
+    where ``P`` projects onto ``div u = chi div u_s`` (Heun's ``u^n/2 + (v_1 + dt R(v_1))/2`` with
+    the gradient part of ``v_1``, which ``P`` removes, taken out).  Since ``p_last`` (the previous
+    step's pressure) differs from the pressure at ``t^n`` by O(dt), ``v_1`` differs from Heun's projected
+    stage by O(dt^2), ``R(v_1)`` likewise, and the step keeps Heun's local error O(dt^3): second
+    order, as the incremental pressure-correction schemes of Van Kan (1986) and Armfield & Street
+    (1999), which also start each step from the previous pressure gradient.  The step's velocity
+    is exactly projected (its divergence at round-off); ``v_1`` is not (its divergence is O(dt^2),
+    and it is only used to evaluate ``R``).  One pressure solve per step instead of two.  Where
+    ``p_last`` is zero (a start from rest) the first step takes the pressure of ``t^n`` instead,
+    ``lap p = div R(u^n)`` (one more solve, under ``lax.cond``; in float32 the projection then adds
+    a refinement solve, as :func:`stage_projection` does); without it the first step's lag is O(1)
+    and the run's error, still second order, about 700 times that of ``rk2`` on the Taylor-Green
+    vortex (85 times with it).
+    Bodies are penalised in both stages (``constrain``): ``v_1`` where ``R(v_1)`` is evaluated,
+    and ``u^{n+1}`` before the projection; only the second enters ``u^{n+1}`` (weights ``(0, 1)``:
+    the sum takes the unpenalised ``v_1``, whose ``- dt grad p_last`` the added gradient cancels;
+    taking the penalised one would leave ``chi (1 - chi) dt grad p_last / 2`` in the interface
+    band).
+    The pressure reported is ``phi / dt``.
+    """
+    t1 = t0 + dt
+    R0 = momentum_rhs(u0, grid, t0, prm.nu, prm.frame_velocity, config.advection)
+    # a start from rest has no pressure yet: the one of t^n, lap p = div R(u^n), under lax.cond
+    fresh = jnp.all(p_last == 0)
+    p_last = jax.lax.cond(fresh, lambda p: solve_poisson(divergence(R0, grid), grid), lambda p: p, p_last)
+    g = gradient(p_last, grid)
+    v1 = set_boundary_faces(tuple(x + dt * (r - ga) for x, r, ga in zip(u0, R0, g)), grid, t1)
+    R1 = momentum_rhs(v1 if constrain is None else constrain(0, v1, t1)[0], grid, t1, prm.nu,
+                      prm.frame_velocity, config.advection)
+    # u^n + dt (R0 + R1) / 2 written with v_1 (not penalised), so that R0 need not stay alive
+    v = tuple(0.5 * (x0 + x1 + dt * (ga + r1)) for x0, x1, ga, r1 in zip(u0, v1, g, R1))
+    v = set_boundary_faces(v, grid, t1)
+    target = None
+    if constrain is not None:
+        v, target = constrain(1, v, t1)
+    if config.refine is None and grid.dtype == jnp.float32:
+        v, phi = pressure_projection(v, grid, target, 0, start=dt * p_last, refine_if=fresh)
+    else:
+        v, phi = pressure_projection(v, grid, target, config.refine)
+    dv = divergence(v, grid)
+    max_div = _max_magnitude(dv if target is None else dv - target)
+    return Stages(v, phi / dt, [0.0, 1.0], max_div)
 
 
 def step(state: FlowState, dt, grid: Grid, prm: FlowParams, bodies: immersed.Bodies | None = None,
