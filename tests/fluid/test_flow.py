@@ -136,9 +136,9 @@ def test_one_projection_scheme_matches_rk2_on_the_cylinder():
     """``rk2-lagged-pressure`` (one projection per step, the predictor with the previous pressure
     gradient) against ``rk2`` (a projection per stage) on the Re = 40 cylinder at D/10, from the
     impulsive start to t = 4.5 at a fixed dt: the drag (surface stress) of the two schemes differs
-    by less than ``rk2``'s own change when its dt is halved (the penalised forces converge at
-    first order in dt: measured 1.692, 1.682, 1.670 for dt = 0.015, 0.0075, 0.00375 in float64;
-    the one-projection scheme 1.695, 1.685, 1.676)."""
+    by less than ``rk2``'s own change when its dt is halved (in float64 the drag at t = 4.5 is
+    1.692, 1.682, 1.670 for dt = 0.015, 0.0075, 0.00375 with ``rk2``, and 1.695, 1.685, 1.676 with
+    the one-projection scheme: the impulsive start's transient is not converged in dt)."""
     from finray.fluid import immersed
     from finray.fluid.grid import inflow
 
