@@ -46,6 +46,8 @@ def test_unknown_scheme_names():
         flow.StepConfig(advection="weno9")
     with pytest.raises(FluidError, match="rk2"):
         flow.StepConfig(time_scheme="euler")
+    with pytest.raises(FluidError, match="valid: rk2, rk3, rk2-lagged-pressure"):
+        flow.StepConfig(time_scheme="rk2-lagged")
     for bad in (-0.5, 2.0, float("nan")):
         with pytest.raises(FluidError, match=r"mask_shift must be between 0 and 1\.5 cells, got"):
             flow.StepConfig(mask_shift=bad)

@@ -270,6 +270,11 @@ def _max_magnitude(x):
     return jnp.maximum(jnp.max(x), -jnp.min(x))
 
 
+def _warm_started(config: StepConfig, grid: Grid) -> bool:
+    """Whether projections start from the previous potential (``refine=None`` in float32)."""
+    return config.refine is None and grid.dtype == jnp.float32
+
+
 def stage_projection(v, grid: Grid, target, config: StepConfig, i: int, dt, p_last, phi_prev):
     """Projection of Runge-Kutta stage ``i`` (:func:`finray.fluid.poisson.pressure_projection`).
 
@@ -282,7 +287,7 @@ def stage_projection(v, grid: Grid, target, config: StepConfig, i: int, dt, p_la
     refinement solve under ``lax.cond``.  Otherwise each projection does ``config.refine``
     refinement solves.
     """
-    if not (config.refine is None and grid.dtype == jnp.float32):
+    if not _warm_started(config, grid):
         return pressure_projection(v, grid, target, config.refine)
     b_s = _TABLEAUX[config.time_scheme][1]
     start = b_s[0] * dt * p_last if i == 0 else (b_s[i] / b_s[i - 1]) * phi_prev
@@ -379,7 +384,7 @@ def _one_projection_stages(u0, t0, dt, grid: Grid, prm: FlowParams, config: Step
     target = None
     if constrain is not None:
         v, target = constrain(1, v, t1)
-    if config.refine is None and grid.dtype == jnp.float32:
+    if _warm_started(config, grid):
         v, phi = pressure_projection(v, grid, target, 0, start=dt * p_last, refine_if=fresh)
     else:
         v, phi = pressure_projection(v, grid, target, config.refine)

@@ -93,14 +93,14 @@ def beltrami_3d(quick: bool = False, nu: float = 0.1, dtype=jnp.float64):
 
 
 def cavity(re: float = 100.0, quick: bool = False, n: int | None = None, t_end: float | None = None,
-           dtype=jnp.float32, config: flow.StepConfig = flow.StepConfig()):
+           dtype=jnp.float32):
     """Lid-driven cavity; centreline profiles against Ghia et al. (1982) at Re = 100 or 1000."""
     n = n or (32 if quick else 128)
     t_end = t_end or (20.0 if re <= 100 else 60.0)
     g = Grid((n, n), 1.0 / n, [("noslip", "noslip"), ("noslip", noslip((1.0, 0.0)))], dtype=dtype)
     t0 = time.perf_counter()
     st, hist = flow.simulate(flow.initial_state(g), g, flow.params(g, 1.0 / re), t_end=t_end,
-                             cfl=0.5, chunk=400, config=config)
+                             cfl=0.5, chunk=400)
     wall = time.perf_counter() - t0
     steps = sum(len(i.t) for i in hist)
     u = np.asarray(st.u[0])[n // 2, :]
@@ -115,7 +115,7 @@ def cavity(re: float = 100.0, quick: bool = False, n: int | None = None, t_end: 
 
 
 def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0, ly: float = 12.0,
-                  t_end: float = 30.0, dtype=jnp.float32, config: flow.StepConfig = flow.StepConfig()):
+                  t_end: float = 30.0, dtype=jnp.float32):
     """Fixed cylinder D = 1, uniform inflow U = 1 at Re = 40; steady drag and recirculation length.
 
     Inflow on x-, convective outflow on x+, slip walls on y+- (blockage D/ly); cylinder at
@@ -133,7 +133,7 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1))))
     t0 = time.perf_counter()
     st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 40.0), t_end=t_end, cfl=0.3, chunk=200,
-                             bodies=b, config=config)
+                             bodies=b)
     wall = time.perf_counter() - t0
     steps = sum(len(i.t) for i in hist)
     F = hist[-1].forces
@@ -220,8 +220,7 @@ def _disk_or_ball(g: Grid, center, radius, shift: float = 0.0):
 
 
 def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 24.0, ly: float = 16.0,
-                   t_end: float | None = None, dtype=jnp.float32, mask_shift: float = 0.0,
-                   config: flow.StepConfig = flow.StepConfig()):
+                   t_end: float | None = None, dtype=jnp.float32, mask_shift: float = 0.0):
     """Vortex shedding behind a fixed cylinder at Re = 100: Strouhal number, mean drag, lift amplitude.
 
     References (cases.md): mean Cd 1.33-1.40, lift amplitude 0.30-0.35, St 0.164-0.169 (Wu & Shu
@@ -242,7 +241,7 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 24.0
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), bump))
     t0 = time.perf_counter()
     st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 100.0), t_end=t_end, cfl=0.3, chunk=400,
-                             bodies=b, config=config)
+                             bodies=b)
     wall = time.perf_counter() - t0
     t = np.concatenate([np.asarray(i.t) for i in hist])
     F = [i.forces for i in hist]
@@ -262,7 +261,7 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 24.0
 
 
 def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, lyz: float = 6.0,
-                 t_end: float | None = None, dtype=jnp.float32, config: flow.StepConfig = flow.StepConfig()):
+                 t_end: float | None = None, dtype=jnp.float32):
     """Fixed sphere at Re = 100 (steady axisymmetric wake): drag against the correlation of Clift,
     Grace & Weber (1978), Cd = 24/Re (1 + 0.1935 Re^0.6305) = 1.087 for 20 <= Re <= 260."""
     res = res or (6 if quick else 10)
@@ -276,7 +275,7 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
                                 jnp.zeros(g.face_shape(2))))
     t0 = time.perf_counter()
     st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 100.0), t_end=t_end, cfl=0.3, chunk=200,
-                             bodies=b, config=config)
+                             bodies=b)
     wall = time.perf_counter() - t0
     steps = sum(len(i.t) for i in hist)
     F = hist[-1].forces
