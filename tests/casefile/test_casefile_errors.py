@@ -201,3 +201,12 @@ def test_quick_table_in_any_toml_spelling_overrides_only_its_fields(quick_table)
     law = spec.bodies[1].hinge.law
     assert law.amplitude == 0.25 and law.omega == 1.0
     assert load_case(MINIMAL + quick_table).domain.cells_per_length == 10
+
+
+@pytest.mark.parametrize("quick_table, says", [
+    ('[quick]\ntime.perods = 2.0\n', "(with --quick): time.perods: unknown key; did you mean 'periods'?"),
+    ('[quick.time]\nperods = 2.0\n', "(with --quick): time.perods: unknown key; did you mean 'periods'?"),
+    ('[quick]\nbodies.B7.hinge.law.amplitude = 1\n', "[quick] bodies.B7.hinge.law.amplitude: bodies has no entry named 'B7'"),
+])
+def test_quick_table_unquoted_or_sub_table_typos_name_the_dotted_field(quick_table, says):
+    assert says in _error(MINIMAL + quick_table, quick=True)
