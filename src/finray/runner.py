@@ -243,13 +243,21 @@ def _clock(seconds: float) -> str:
 
 
 class _Progress:
-    """One ``\\r`` line on stderr: simulated time, bar, %, steps/s, ETA, swimming speed."""
+    """One ``\\r`` line on stderr: simulated time, bar, %, steps/s, ETA, swimming speed.
+
+    The rate is that of the last ``RATE_WINDOW`` chunks, measured from the end of the first
+    one: the first chunk includes the compilation (often most of a short run's wall time),
+    so until a second chunk is done the rate counts it and the ETA shows ``--:--``.
+    """
+
+    RATE_WINDOW = 20
 
     def __init__(self, setup: CoupledSetup, step0: int, enabled: bool, stream=None):
         self.setup, self.step0, self.enabled = setup, step0, enabled
         self.stream = stream or sys.stderr
         self.wall0 = time.perf_counter()
         self.track: deque = deque()
+        self.marks: deque = deque(maxlen=self.RATE_WINDOW + 1)  # (wall, step) of recent updates
         self.shown = False
 
     def speed(self, t, pos) -> float:
@@ -266,17 +274,25 @@ class _Progress:
         (ta, pa), (tb, pb) = self.track[0], self.track[-1]
         return float(np.linalg.norm(pb - pa) / (tb - ta)) if tb > ta else 0.0
 
+    def rate(self, step: int, wall: float) -> tuple[float, bool]:
+        """Steps per second and whether the rate excludes the first chunk (the compilation)."""
+        self.marks.append((wall, step))
+        if len(self.marks) >= 2:
+            (wa, sa), (wb, sb) = self.marks[0], self.marks[-1]
+            if wb > wa:
+                return (sb - sa) / (wb - wa), True
+        el = wall - self.wall0
+        return ((step - self.step0) / el if el > 0 else 0.0), False
+
     def update(self, step: int, info) -> None:
         st = info.state
         u = self.speed(np.asarray(st.t), np.asarray(st.position))
         if not self.enabled:
             return
         s = self.setup
-        done = step - self.step0
-        el = time.perf_counter() - self.wall0
-        rate = done / el if el > 0 else 0.0
+        rate, steady = self.rate(step, time.perf_counter())
         frac = step / s.n_steps
-        eta = (s.n_steps - step) / rate if rate > 0 else float("inf")
+        eta = (s.n_steps - step) / rate if rate > 0 and steady else float("inf")
         t = float(np.asarray(st.t)[-1])
         width = 20
         fill = int(round(width * frac))

@@ -318,3 +318,29 @@ def test_a_non_positive_checkpoint_interval_is_refused(seconds, tmp_path):
     with pytest.raises(FinrayError, match="checkpoint_seconds must be a positive"):
         runner.run_setup(_setup(), tmp_path / "run", progress=False, checkpoint_seconds=seconds)
     assert not (tmp_path / "run").exists()  # refused before anything is written
+
+
+def test_progress_rate_leaves_out_the_first_chunk_which_includes_the_compilation(monkeypatch):
+    # 1000 steps in chunks of 100: the first chunk takes 30 s (compiling), each later one 1 s.
+    # The rate counted from the start would be 200 / 31 = 6.5 steps/s after two chunks and give
+    # an ETA of 2 min; the chunks after the first run at 100 steps/s, 8 s left.
+    import io
+    from types import SimpleNamespace
+
+    setup = SimpleNamespace(name="tiny", t_end=10.0, n_steps=1000, period=1.0, body_length=1.0)
+    stream = io.StringIO()
+    clock = iter([1000.0, 1030.0, 1031.0, 1032.0])
+    monkeypatch.setattr(runner.time, "perf_counter", lambda: next(clock))
+    p = runner._Progress(setup, 0, True, stream=stream)
+
+    def info(step):
+        t = np.linspace(step - 99, step, 100) * 0.01
+        return SimpleNamespace(state=SimpleNamespace(t=t, position=np.stack([0.5 * t, 0 * t], -1)))
+
+    p.update(100, info(100))
+    assert "ETA --:--" in stream.getvalue().split("\r")[-1]  # only the compiling chunk so far
+    p.update(200, info(200))
+    line = stream.getvalue().split("\r")[-1]
+    assert "100.0 steps/s" in line and "ETA 00:08" in line and "U = 0.500 L/s" in line
+    p.update(300, info(300))
+    assert "ETA 00:07" in stream.getvalue().split("\r")[-1]
