@@ -223,13 +223,21 @@ def grid_origin(setup: CoupledSetup, cs) -> tuple[float, ...]:
     return tuple(float(o + x) for o, x in zip(setup.grid.origin, shift))
 
 
-def snapshot_steps(n_steps: int, snapshots: int) -> list[int]:
-    """Steps at which fields are due: ``snapshots`` evenly spaced ones, always the last step.
+def snapshot_steps(n_steps: int, snapshots: int, period_snapshots: int = 0,
+                   steps_per_period: float | None = None) -> list[int]:
+    """Steps at which fields are due: ``snapshots`` evenly spaced ones, always the last step,
+    and ``period_snapshots`` evenly spaced over the last period of ``steps_per_period`` steps
+    (the last of them at the end; none when the run is not periodic).
 
     A snapshot is taken at the first chunk end at or after its step.
     """
     k = max(int(snapshots), 1)
-    return sorted({int(round(n_steps * i / k)) for i in range(1, k + 1)} | {n_steps})
+    due = {int(round(n_steps * i / k)) for i in range(1, k + 1)} | {n_steps}
+    m = int(period_snapshots)
+    if m > 0 and steps_per_period:
+        span = min(float(steps_per_period), float(n_steps))
+        due |= {max(int(round(n_steps - span * j / m)), 1) for j in range(m)}
+    return sorted(due)
 
 
 # --------------------------------------------------------------------------- progress
@@ -403,7 +411,8 @@ class _Run:
         opts = meta["options"]
         self.checkpoint_every = int(opts["checkpoint_every"])
         self.checkpoint_seconds = float(opts["checkpoint_seconds"])
-        self.targets = snapshot_steps(setup.n_steps, int(opts["snapshots"]))
+        spp = setup.period / setup.dt if setup.period else None
+        self.targets = snapshot_steps(setup.n_steps, int(opts["snapshots"]), int(opts.get("period_snapshots", 0)), spp)
         self.columns = list(COLUMNS if columns is None else columns)
         self.series = _TimeSeries(self.out / TIMESERIES, _h5_file(setup, self.out, meta))
         self.progress = _Progress(setup, step, progress)
@@ -579,13 +588,15 @@ def _clean(out: Path) -> None:
 
 
 def run_setup(setup: CoupledSetup, out_dir: Path, *, progress: bool = True, checkpoint_every: int = 10,
-              checkpoint_seconds: float = 600.0, snapshots: int = 0, metadata: dict | None = None,
+              checkpoint_seconds: float = 600.0, snapshots: int = 0, period_snapshots: int = 0,
+              metadata: dict | None = None,
               columns: Sequence | None = None, on_chunk: Callable[[ChunkProgress], bool] | None = None) -> RunResult:
     """Run ``setup`` into ``out_dir`` (replacing a previous run's outputs there).
 
     ``checkpoint_every``: chunks between checkpoints (also one every ``checkpoint_seconds``
     of wall time, and always at the end); ``snapshots``: number of evenly spaced field
-    snapshots (the last one at the end; 0 or 1: the end only); ``metadata``: what the
+    snapshots (the last one at the end; 0 or 1: the end only); ``period_snapshots``: that many
+    more over the last gait period (``setup.period``), the last at the end; ``metadata``: what the
     caller needs to rebuild the set-up (e.g. ``{"case": ..., "quick": ..., "params": ...}``),
     stored in ``run.json``; ``columns``: time-series providers (default :data:`COLUMNS`);
     ``on_chunk(ChunkProgress) -> True`` stops the run like Ctrl-C.
@@ -602,6 +613,8 @@ def run_setup(setup: CoupledSetup, out_dir: Path, *, progress: bool = True, chec
         raise FinrayError(f"checkpoint_every must be at least 1 chunk, got {checkpoint_every}")
     if int(snapshots) < 0:
         raise FinrayError(f"snapshots must be 0 or more, got {snapshots}")
+    if int(period_snapshots) < 0:
+        raise FinrayError(f"period_snapshots must be 0 or more, got {period_snapshots}")
     if not (np.isfinite(float(checkpoint_seconds)) and float(checkpoint_seconds) > 0):
         raise FinrayError(f"checkpoint_seconds must be a positive number of seconds, got {checkpoint_seconds}")
     out.mkdir(parents=True, exist_ok=True)
@@ -611,7 +624,7 @@ def run_setup(setup: CoupledSetup, out_dir: Path, *, progress: bool = True, chec
             "t_end": setup.t_end, "period": setup.period, "body_length": setup.body_length,
             "grid": {"shape": list(g.shape), "h": g.h, "origin": list(g.origin), "dtype": str(g.dtype)},
             "options": {"checkpoint_every": int(checkpoint_every), "checkpoint_seconds": float(checkpoint_seconds),
-                        "snapshots": int(snapshots)},
+                        "snapshots": int(snapshots), "period_snapshots": int(period_snapshots)},
             "files": {"timeseries": TIMESERIES, "timeseries_h5": TIMESERIES_H5, "checkpoint": CHECKPOINT,
                       "fields": PVD}}
     with _exclusive(out):
@@ -650,7 +663,8 @@ def resume_setup(setup: CoupledSetup, out_dir: Path, *, progress: bool = True, c
             print(f"finray: {out} has no checkpoint yet: starting from the beginning", file=sys.stderr)
         own = {k: v for k, v in meta.items() if k not in _OWN_KEYS}
         return run_setup(setup, out, progress=progress, checkpoint_every=opts["checkpoint_every"],
-                         checkpoint_seconds=opts["checkpoint_seconds"], snapshots=opts["snapshots"], metadata=own,
+                         checkpoint_seconds=opts["checkpoint_seconds"], snapshots=opts["snapshots"],
+                         period_snapshots=opts.get("period_snapshots", 0), metadata=own,
                          columns=columns, on_chunk=on_chunk)
     with _exclusive(out):
         cs, cmeta = load_checkpoint(out / CHECKPOINT, initial_coupled_state(setup))

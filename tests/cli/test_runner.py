@@ -344,3 +344,27 @@ def test_progress_rate_leaves_out_the_first_chunk_which_includes_the_compilation
     assert "100.0 steps/s" in line and "ETA 00:08" in line and "U = 0.500 L/s" in line
     p.update(300, info(300))
     assert "ETA 00:07" in stream.getvalue().split("\r")[-1]
+
+
+def test_period_snapshots_fall_evenly_in_the_last_period():
+    # 10 periods of 500 steps, 2 evenly spaced snapshots and 5 more over the last period
+    assert runner.snapshot_steps(5000, 2, 5, 500.0) == [2500, 4600, 4700, 4800, 4900, 5000]
+    assert runner.snapshot_steps(5000, 2, 5, None) == [2500, 5000]  # not periodic: none
+    assert runner.snapshot_steps(300, 0, 3, 500.0) == [100, 200, 300]  # shorter than a period: the run
+
+
+def test_the_three_link_report_picks_up_to_five_snapshots_of_the_last_period(tmp_path):
+    from finray.cases.three_link import last_period_snapshots
+
+    T = 2.0
+    snaps = []
+    for k in range(1, 13):  # every T/4 up to 3 T, one file missing
+        f = tmp_path / f"s{k}.vti"
+        if k != 11:
+            f.write_text("x")
+        snaps.append((k * T / 4, f))
+    got = [t for t, _ in last_period_snapshots(snaps, T)]
+    assert got == [4.5, 5.0, 6.0]  # (2 T, 3 T]: 4.5, 5.0, (5.5 missing), 6.0
+    got = [t for t, _ in last_period_snapshots(snaps, 4 * T, most=5)]
+    assert got[0] == 0.5 and got[-1] == 6.0 and len(got) == 5  # evenly picked among 11
+    assert last_period_snapshots([], T) == []

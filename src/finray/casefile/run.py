@@ -26,7 +26,7 @@ CASE_FILE = "case.toml"
 def run_options(spec: CaseSpec, **given) -> dict:
     """Run-driver options from ``[output]``; values given (not None) win."""
     o = spec.output
-    opts = {"snapshots": o.snapshots, "checkpoint_every": o.checkpoint_every,
+    opts = {"snapshots": o.snapshots, "period_snapshots": o.period_snapshots, "checkpoint_every": o.checkpoint_every,
             "checkpoint_seconds": o.checkpoint_seconds}
     opts.update({k: v for k, v in given.items() if v is not None})
     return opts

@@ -21,7 +21,7 @@ Outline (units are the case's own; the shipped cases use SI or a/theta_dot_max):
                  boundaries{x, y, z}, precision, follow
     [time]       period, periods | duration, steps_per_period | dt, chunk
     [solver]     advection, time_scheme
-    [output]     snapshots, checkpoint_every (chunks), checkpoint_seconds
+    [output]     snapshots, period_snapshots, checkpoint_every (chunks), checkpoint_seconds
     [quick]      "dotted.key" = value (or dotted.key, or [quick.table]), applied by --quick
 """
 
@@ -513,6 +513,9 @@ class OutputSpec(Section):
     """What the run driver (:func:`finray.runner.run_setup`) writes besides the time series."""
 
     snapshots: int = Field(0, ge=0, description="evenly spaced flow-field snapshots (0 or 1: the end only)")
+    period_snapshots: int = Field(0, ge=0, le=100, description=(
+        "flow-field snapshots evenly spaced over the last gait period, the last at the end "
+        "(the paper's Fig. 6: five instants)"))
     checkpoint_every: PositiveInt = Field(10, description="chunks between checkpoints (and always at the end)")
     checkpoint_seconds: PositiveFloat = Field(600.0, description="wall-clock seconds between checkpoints")
 

@@ -65,6 +65,11 @@ class Case:
         from finray import runner
 
         meta = {"case": self.name, "quick": bool(quick), "overrides": dict(overrides or {}), "params": params}
+        if self.case_file is not None:  # the shipped case file's [output], unless given
+            from finray.casefile import load_case, shipped_case_text
+            from finray.casefile.run import run_options as output_options
+
+            run_options = output_options(load_case(shipped_case_text(self.name), None, quick), **run_options)
         runner.run_setup(self.builder(params), Path(out_dir), progress=progress, metadata=meta, **run_options)
         return self.report(out_dir)
 

@@ -27,12 +27,14 @@ from finray.casefile import load_setup, shipped_case_text
 from finray.cases import Case, flat_parameters, register
 from finray.cases.vacuum import check_positive
 from finray.errors import CaseError
-from finray.io.plots import plot_reference_body, plot_vorticity
+from finray.io import vtk
+from finray.io.plots import plot_reference_body, plot_vorticity, plot_vorticity_instants
 from finray.report import last_period, power_headline, read_run_folder, summary, write_summary
 from finray.setup import CoupledSetup
 
 #: the case file this module builds from (one source of truth for the set-up)
 CASE_FILE = "three-link.toml"
+N_INSTANTS = 5  # paper Fig. 6: the vorticity at five instants
 _TEXT = shipped_case_text("three-link")
 
 
@@ -76,6 +78,20 @@ def _reynolds_label(meta: dict) -> str:
     return f", Re = {re:g}" if re is not None else ""
 
 
+def last_period_snapshots(snapshots, period: float, most: int = N_INSTANTS):
+    """Up to ``most`` of the ``(t, file)`` snapshots written (files present) in the last period
+    they reach, evenly picked (the case file's ``output.period_snapshots``, paper Fig. 6)."""
+    have = [(t, p) for t, p in snapshots if Path(p).exists()]
+    if not have:
+        return []
+    t_last = have[-1][0]
+    inside = [(t, p) for t, p in have if t > t_last - period * (1 - 1e-9)]
+    if len(inside) <= most:
+        return inside
+    pick = np.unique(np.round(np.linspace(0, len(inside) - 1, most)).astype(int))
+    return [inside[i] for i in pick]
+
+
 def report(out_dir: Path) -> dict:
     """Headline numbers and plots of a three-link run folder (reads only the folder)."""
     run = read_run_folder(out_dir)
@@ -97,6 +113,11 @@ def report(out_dir: Path) -> dict:
     img = run.last_snapshot()
     if img is not None:  # paper Fig. 6: -5..5 in 40 levels
         plots.append(plot_vorticity(run.path / "vorticity.png", img, vmax=5.0, n_levels=40))
+    instants = last_period_snapshots(run.snapshots, T)
+    if len(instants) >= 2:  # paper Fig. 6: five instants
+        plots.append(plot_vorticity_instants(run.path / "vorticity_instants.png", [vtk.read_vti(p) for _, p in instants],
+                                             "three-link: vorticity over the last period (paper Fig. 6)",
+                                             vmax=5.0, n_levels=40, period=T))
     data = summary(run, headline, plots)
     write_summary(run, data)
     return data

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_reference_body", "plot_vorticity", "animate_vorticity"]
+__all__ = ["plot_reference_body", "plot_vorticity", "plot_vorticity_instants", "animate_vorticity"]
 
 
 def _plt():
@@ -74,13 +74,44 @@ def _vorticity_slice(img):
     return w, solid
 
 
-def _draw_vorticity(ax, img, levels, cmap):
+def _draw_vorticity(ax, img, levels, cmap, box=None):
+    """Filled vorticity contours on ``ax`` (inside ``box = (x0, x1, y0, y1)`` if given);
+    returns the contour set (for a colour bar)."""
     w, solid = _vorticity_slice(img)
     x, y = img.coords(0), img.coords(1)
-    ax.contourf(x, y, np.clip(w.T, levels[0], levels[-1]), levels=levels, cmap=cmap, extend="neither")
+    if box is not None:
+        i = (x >= box[0]) & (x <= box[1])
+        j = (y >= box[2]) & (y <= box[3])
+        x, y, w = x[i], y[j], w[np.ix_(i, j)]
+        solid = None if solid is None else np.asarray(solid)[np.ix_(i, j)]
+    # the two levels next to zero are left white, so round-off-sized vorticity far from the
+    # bodies shows as background, not as a pattern of the lightest shades
+    w = np.ma.masked_where(np.abs(w) < levels[1] - levels[0], np.clip(w, levels[0], levels[-1]))
+    cf = ax.contourf(x, y, w.T, levels=levels, cmap=cmap, extend="neither")
     if solid is not None and np.max(solid) >= 0.5:
         ax.contour(x, y, np.asarray(solid).T, levels=[0.5], colors="k", linewidths=0.8)
     ax.set_aspect("equal")
+    return cf
+
+
+def _solid_box(images, pad: float):
+    """The bounding box of the solid (mask >= 1/2) over all ``images``, widened by ``pad`` on
+    each side and clipped to the domain; None without a solid."""
+    lo, hi = [np.inf, np.inf], [-np.inf, -np.inf]
+    for img in images:
+        _, solid = _vorticity_slice(img)
+        if solid is None or np.max(solid) < 0.5:
+            continue
+        ii, jj = np.nonzero(np.asarray(solid) >= 0.5)
+        x, y = img.coords(0), img.coords(1)
+        lo = [min(lo[0], x[ii].min()), min(lo[1], y[jj].min())]
+        hi = [max(hi[0], x[ii].max()), max(hi[1], y[jj].max())]
+    if not np.isfinite(lo[0]):
+        return None
+    img = images[0]
+    ends = [(img.coords(a)[0], img.coords(a)[-1]) for a in (0, 1)]
+    return (max(lo[0] - pad, ends[0][0]), min(hi[0] + pad, ends[0][1]),
+            max(lo[1] - pad, ends[1][0]), min(hi[1] + pad, ends[1][1]))
 
 
 def plot_vorticity(path: Path, img, title: str | None = None, vmax: float = 5.0, n_levels: int = 40,
@@ -90,12 +121,59 @@ def plot_vorticity(path: Path, img, title: str | None = None, vmax: float = 5.0,
     outline of the solid (mask 0.5)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 5))
-    _draw_vorticity(ax, img, np.linspace(-vmax, vmax, n_levels + 1), cmap)
+    cf = _draw_vorticity(ax, img, np.linspace(-vmax, vmax, n_levels + 1), cmap)
+    fig.colorbar(cf, ax=ax, shrink=0.8, ticks=np.linspace(-vmax, vmax, 5), label="vorticity")
     t = "" if img.time is None else f" at t = {img.time:.2f}"
     ax.set_title(title or f"vorticity{t}")
     ax.set_xlabel(f"x / {length_unit}")
     ax.set_ylabel(f"y / {length_unit}")
     fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_vorticity_instants(path: Path, images, title: str, vmax: float = 5.0, n_levels: int = 40,
+                            length_unit: str = "a", period: float | None = None, pad: float | None = None,
+                            cmap: str = "RdBu_r") -> Path:
+    """The vorticity of several snapshots, one panel each, with the same ``n_levels`` levels
+    in ``+-vmax`` and one colour bar (paper Fig. 6: five instants, -5..5 in 40 levels).
+
+    The panels show the region the solid covers over all the snapshots, widened by ``pad``
+    (default: half the larger side of that region); ``period`` labels the times in periods."""
+    images = list(images)
+    if not images:
+        raise ValueError("plot_vorticity_instants needs at least one snapshot")
+    plt = _plt()
+    box = None
+    raw = _solid_box(images, 0.0)
+    if raw is not None:
+        size = max(raw[1] - raw[0], raw[3] - raw[2])
+        box = _solid_box(images, 0.5 * size if pad is None else pad)
+    levels = np.linspace(-vmax, vmax, n_levels + 1)
+    n = len(images)
+    cols = 1 if n <= 3 else 2
+    rows = -(-n // cols)
+    aspect = 1.0 if box is None else (box[3] - box[2]) / max(box[1] - box[0], 1e-300)
+    aspect = float(np.clip(aspect, 0.2, 2.0))
+    fig, axs = plt.subplots(rows, cols, figsize=(5.5 * cols + 1.0, min(1.0 + rows * (4.5 * aspect + 0.6), 16.0)),
+                            squeeze=False)
+    cf = None
+    for k, ax in enumerate(axs.flat):
+        if k >= n:
+            ax.set_axis_off()
+            continue
+        img = images[k]
+        cf = _draw_vorticity(ax, img, levels, cmap, box)
+        if img.time is not None:
+            when = f"t = {img.time:.3g}" + ("" if not period else f" ({img.time / period:.2f} T)")
+            ax.set_title(when, fontsize=9)
+        ax.set_xlabel(f"x / {length_unit}")
+        ax.set_ylabel(f"y / {length_unit}")
+    fig.suptitle(title)
+    fig.tight_layout(rect=(0.0, 0.0, 0.86, 1.0))
+    cax = fig.add_axes((0.88, 0.2, 0.025, 0.6))
+    fig.colorbar(cf, cax=cax, ticks=np.linspace(-vmax, vmax, 5), label="vorticity")
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
