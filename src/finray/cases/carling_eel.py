@@ -83,8 +83,9 @@ def report(out_dir: Path) -> dict:
     path = save_figure(fig, run.path / "velocity.png")
     plots = [path]
     img = run.last_snapshot()
-    if img is not None:  # the wake, paper Fig. 11
-        plots.append(plot_vorticity(run.path / "vorticity.png", img, vmax=20.0, n_levels=40, length_unit="m"))
+    if img is not None:  # the wake, paper Fig. 11: z vorticity from -3 to 3 (1/s) in 20 intervals
+        plots.append(plot_vorticity(run.path / "vorticity.png", img, vmax=3.0, n_levels=20, length_unit="m",
+                                    unit="1/s"))
     data = summary(run, headline, plots)
     write_summary(run, data)
     return data

@@ -115,14 +115,15 @@ def _solid_box(images, pad: float):
 
 
 def plot_vorticity(path: Path, img, title: str | None = None, vmax: float = 5.0, n_levels: int = 40,
-                   length_unit: str = "a", cmap: str = "RdBu_r") -> Path:
+                   length_unit: str = "a", cmap: str = "RdBu_r", unit: str | None = None) -> Path:
     """Filled contours of the vorticity of a field snapshot (:class:`finray.io.vtk.ImageData`),
     clipped to ``+-vmax`` in ``n_levels`` levels (paper Fig. 6: -5..5, 40 levels), with the
-    outline of the solid (mask 0.5)."""
+    outline of the solid (mask 0.5); ``unit`` labels the colour bar (e.g. ``"1/s"``)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 5))
     cf = _draw_vorticity(ax, img, np.linspace(-vmax, vmax, n_levels + 1), cmap)
-    fig.colorbar(cf, ax=ax, shrink=0.8, ticks=np.linspace(-vmax, vmax, 5), label="vorticity")
+    fig.colorbar(cf, ax=ax, shrink=0.8, ticks=np.linspace(-vmax, vmax, 5),
+                 label="vorticity" + (f" ({unit})" if unit else ""))
     t = "" if img.time is None else f" at t = {img.time:.2f}"
     ax.set_title(title or f"vorticity{t}")
     ax.set_xlabel(f"x / {length_unit}")

@@ -1,0 +1,30 @@
+"""The carling-eel report on a short run of the shipped case: headline numbers from the time
+series, the wave speed of the midline law, the plots of paper Figs. 10 and 11."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from finray.cases import get_case
+from finray.report import read_timeseries
+
+
+def test_a_short_quick_run_reports_speed_against_the_wave_speed(tmp_path):
+    # a tenth of a period of the quick grid (the start-up ramp): the report's arithmetic, not a speed
+    data = get_case("carling-eel").run(tmp_path, quick=True, overrides={"time.periods": 0.1}, progress=False)
+    h = data["headline"]
+    assert h["wave_speed"] == pytest.approx(0.08 / 1.2)  # l / T (eq. 19, wavelength l)
+    tab = read_timeseries(tmp_path / "timeseries.csv")
+    t, cx = tab["t"], tab["com_x"]
+    # shorter than a period: the "last period" is the whole run; forward is -x
+    assert h["mean_speed"] == pytest.approx(-(cx[-1] - cx[0]) / (t[-1] - t[0]), rel=1e-9)
+    assert h["speed_ratio"] == pytest.approx(h["mean_speed"] / h["wave_speed"], rel=1e-12)
+    assert h["reference_speed_ratio"] == 0.77 and np.isfinite(h["force_ratio"])
+    assert h["periods_done"] == pytest.approx(0.1, abs=0.02) and h["steps"] == len(t)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert {"velocity.png", "vorticity.png"} <= set(summary["plots"])
+    for p in ("velocity.png", "vorticity.png"):
+        assert (tmp_path / p).stat().st_size > 1000
