@@ -275,3 +275,19 @@ def test_adaptive_dt_is_chosen_again_after_the_impulsive_start():
     assert dt[0] > 0.0049  # the start: the viscous limit 0.4 h^2 / (2 nu) = 0.005
     assert dt[1:].max() < 0.0045  # chosen again from the flow around the body
     assert (umax[1:] * dt[1:] / g.h).max() < 0.3 * 1.05  # the Courant number asked for
+
+
+def test_the_run_ends_on_t_end_without_a_short_last_chunk():
+    """A uniform stream in a periodic box keeps one stable dt. With 12.25 of those steps left
+    after the first (single) step, a chunk of 10 and then 3 steps of 0.75 dt would end on t_end;
+    the last two chunks are one of 13 steps instead, dt shortened by 6% (less than 1/13)."""
+    g = Grid((16, 16), 1.0 / 16, [("periodic",) * 2] * 2, dtype=jnp.float64)
+    st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1))))
+    prm = flow.params(g, 1e-3)
+    dt = flow.stable_dt(st, g, prm, 0.5)
+    st, hist = flow.simulate(st, g, prm, t_end=13.25 * dt, cfl=0.5, chunk=10)
+    t = np.concatenate([np.asarray(i.t) for i in hist])
+    steps = np.diff(np.concatenate([[0.0], t]))
+    assert [len(i.t) for i in hist] == [1, 13]
+    assert t[-1] == pytest.approx(13.25 * dt, rel=1e-12)
+    assert steps.min() == pytest.approx(12.25 / 13 * dt, rel=1e-9) and steps.max() == pytest.approx(dt, rel=1e-9)

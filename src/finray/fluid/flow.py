@@ -532,8 +532,9 @@ def simulate(state: FlowState, grid: Grid, prm: FlowParams, t_end: float | None 
     first step can change the velocity by O(1) (a body penalised into a uniform stream turns it
     into the flow around the body, twice as fast at its flanks), and a whole chunk at the ``dt``
     of the starting field would run at twice the Courant number asked for (at the viscous limit
-    that is unstable: the Re 40 cylinder at D/40 blew up after 45 steps).  After each chunk the
-    velocity is checked:
+    that is unstable: the Re 40 cylinder at D/40 blew up after 45 steps).  Within two chunks of
+    ``t_end`` the rest is one chunk, its ``dt`` the stable one shortened to end on ``t_end``
+    (by less than one step in all).  After each chunk the velocity is checked:
     a non-finite value stops the run with a :class:`FluidError` naming the step and the place where
     it first appeared.  Returns ``(state, list of per-chunk StepInfo)``.
     """
@@ -576,7 +577,11 @@ def simulate(state: FlowState, grid: Grid, prm: FlowParams, t_end: float | None 
         if t_end is not None:
             # a last step shorter than ~dt/100 would amplify round-off (p = phi / dt); absorb it
             need = max(1, int(math.ceil(remaining / h_dt - 1e-2)))
-            n = min(cap, need)
+            # within two chunks of the end, one last chunk of all the steps left: dt then shrinks
+            # by less than 1/need instead of up to 1/2 in a short last chunk (a penalised body's
+            # surface pressure jumps after a sudden change of dt and relaxes over a few steps,
+            # which would bias the statistics of the run's last steps)
+            n = need if (need <= cap or (cap > 1 and need <= 2 * cap)) else cap
             if n == need:
                 h_dt = remaining / n
         else:
