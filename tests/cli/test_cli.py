@@ -88,7 +88,8 @@ def test_three_link_in_fluid_quick_matches_the_published_angle_range(tmp_path):
     head = json.loads((out / "summary.json").read_text())["headline"]
     assert -0.9 < head["alpha_min"] < -0.5 and 0.05 < head["alpha_max"] < 0.3
     assert head["mean_u"] > 0 and head["mean_v"] < 0
-    for p in ("angle.png", "trajectory.png", "vorticity.png", "vorticity_instants.png", "timeseries.csv"):
+    for p in ("angle.png", "trajectory.png", "kinematics.png", "vorticity.png", "vorticity_instants.png",
+              "timeseries.csv"):
         assert (out / p).exists()
     # the shipped case file's [output] applies to the named case too: period_snapshots = 5, the
     # vorticity at five instants of the (only) period (paper Fig. 6), the last at the end

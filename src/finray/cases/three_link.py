@@ -28,7 +28,8 @@ from finray.cases import Case, flat_parameters, register
 from finray.cases.vacuum import check_positive
 from finray.errors import CaseError
 from finray.io import vtk
-from finray.io.plots import plot_reference_body, plot_vorticity, plot_vorticity_instants
+from finray.io.plots import (plot_reference_body, plot_reference_kinematics, plot_vorticity,
+                             plot_vorticity_instants)
 from finray.report import last_period, power_headline, read_run_folder, summary, write_summary
 from finray.setup import CoupledSetup
 
@@ -110,6 +111,9 @@ def report(out_dir: Path) -> dict:
     headline.update(power_headline(tab, last))
     plots = plot_reference_body(run.path, tab, f"three-link swimmer{_reynolds_label(meta)} (eq. 16)",
                                 period=T, band=PAPER_ALPHA, band_label="paper Fig. 5: alpha range")
+    plots.append(plot_reference_kinematics(run.path / "kinematics.png", tab,
+                                           f"three-link: reference body B0{_reynolds_label(meta)} (paper Fig. 5)",
+                                           period=T, band=PAPER_ALPHA, band_label="paper Fig. 5: alpha range"))
     img = run.last_snapshot()
     if img is not None:  # paper Fig. 6: -5..5 in 40 levels
         plots.append(plot_vorticity(run.path / "vorticity.png", img, vmax=5.0, n_levels=40))

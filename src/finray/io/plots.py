@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_reference_body", "plot_vorticity", "plot_vorticity_instants", "animate_vorticity"]
+__all__ = ["plot_reference_body", "plot_reference_kinematics", "plot_vorticity", "plot_vorticity_instants",
+           "animate_vorticity"]
 
 
 def _plt():
@@ -61,6 +62,37 @@ def plot_reference_body(out_dir: Path, table: dict, title: str, length_unit: str
     plt.close(fig)
     paths.append(p)
     return paths
+
+
+def plot_reference_kinematics(path: Path, table: dict, title: str, period: float = 1.0, time_unit: str = "T",
+                              length_unit: str = "a", velocity_unit: str = "theta_dot_max a", band=None,
+                              band_label: str = "published range") -> Path:
+    """The reference body's rotation angle, angular velocity, velocities U, V and position X, Y
+    against time, one panel each (the six panels of paper Fig. 5), from the ``angle``, ``omega``,
+    ``u``, ``v``, ``x``, ``y`` columns; ``band = (lo, hi)`` shades a published range of the angle."""
+    plt = _plt()
+    t = np.asarray(table["t"]) / period
+    panels = [("angle", "alpha (rad)"), ("omega", "d alpha / dt (rad per unit time)"),
+              ("u", f"U ({velocity_unit})"), ("v", f"V ({velocity_unit})"),
+              ("x", f"X ({length_unit})"), ("y", f"Y ({length_unit})")]
+    fig, axs = plt.subplots(3, 2, figsize=(10, 7.5), sharex=True)
+    for ax, (col, label) in zip(axs.flat, panels):
+        if col not in table:
+            ax.set_axis_off()
+            continue
+        if col == "angle" and band is not None:
+            ax.axhspan(band[0], band[1], color="0.85", label=band_label)
+            ax.legend(fontsize=8, loc="lower right")
+        ax.plot(t, table[col], color="C0", lw=1.0)
+        if col in ("u", "v"):
+            ax.axhline(float(np.mean(table[col])), color="C3", ls="--", lw=0.8, label="mean over the run")
+            ax.legend(fontsize=8, loc="lower right")
+        ax.set_ylabel(label, fontsize=9)
+        ax.grid(alpha=0.3)
+    for ax in axs[-1]:
+        ax.set_xlabel(f"t / {time_unit}")
+    fig.suptitle(title)
+    return save_figure(fig, path)
 
 
 def _vorticity_slice(img):
