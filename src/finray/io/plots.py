@@ -48,7 +48,7 @@ def plot_reference_body(out_dir: Path, table: dict, title: str, length_unit: str
         paths.append(p)
     fig, ax = plt.subplots(figsize=(5.5, 4.5))
     ax.plot(table["x"], table["y"], label="reference body origin", color="C0")
-    ax.plot(table["com_x"], table["com_y"], "o", ms=3, label="system centre of mass", color="C3")
+    ax.plot(table["com_x"], table["com_y"], lw=1.5, label="system centre of mass", color="C3")
     ax.plot(table["x"][0], table["y"][0], "k^", label="start")
     ax.set_xlabel(f"x / {length_unit}")
     ax.set_ylabel(f"y / {length_unit}")
