@@ -29,6 +29,7 @@ def test_the_panels_cover_the_solid_over_all_instants_widened_by_the_pad(tmp_pat
     assert box == pytest.approx((3.55, 6.45, 4.55, 5.45), abs=1e-9)
     wide = plots._solid_box(imgs, 5.0)  # clipped to the domain's cell centres
     assert wide == pytest.approx((0.05, 11.45, 0.05, 9.95), abs=1e-9)
+    assert plots._solid_box(imgs, (1.0, 0.5)) == pytest.approx((2.55, 7.45, 4.05, 5.95), abs=1e-9)
     assert plots._solid_box([ImageData((0.0, 0.0), 0.1, (4, 4), {"vorticity": np.zeros((4, 4))})], 1.0) is None
     path = plots.plot_vorticity_instants(tmp_path / "w.png", imgs, "two instants", period=2.0)
     assert path.stat().st_size > 1000

@@ -126,9 +126,10 @@ def _draw_vorticity(ax, img, levels, cmap, box=None):
     return cf
 
 
-def _solid_box(images, pad: float):
+def _solid_box(images, pad):
     """The bounding box of the solid (mask >= 1/2) over all ``images``, widened by ``pad`` on
-    each side and clipped to the domain; None without a solid."""
+    each side (a number, or one per axis) and clipped to the domain; None without a solid."""
+    px, py = (float(pad), float(pad)) if np.ndim(pad) == 0 else (float(pad[0]), float(pad[1]))
     lo, hi = [np.inf, np.inf], [-np.inf, -np.inf]
     for img in images:
         _, solid = _vorticity_slice(img)
@@ -142,8 +143,8 @@ def _solid_box(images, pad: float):
         return None
     img = images[0]
     ends = [(img.coords(a)[0], img.coords(a)[-1]) for a in (0, 1)]
-    return (max(lo[0] - pad, ends[0][0]), min(hi[0] + pad, ends[0][1]),
-            max(lo[1] - pad, ends[1][0]), min(hi[1] + pad, ends[1][1]))
+    return (max(lo[0] - px, ends[0][0]), min(hi[0] + px, ends[0][1]),
+            max(lo[1] - py, ends[1][0]), min(hi[1] + py, ends[1][1]))
 
 
 def plot_vorticity(path: Path, img, title: str | None = None, vmax: float = 5.0, n_levels: int = 40,
@@ -172,8 +173,9 @@ def plot_vorticity_instants(path: Path, images, title: str, vmax: float = 5.0, n
     """The vorticity of several snapshots, one panel each, with the same ``n_levels`` levels
     in ``+-vmax`` and one colour bar (paper Fig. 6: five instants, -5..5 in 40 levels).
 
-    The panels show the region the solid covers over all the snapshots, widened by ``pad``
-    (default: half the larger side of that region); ``period`` labels the times in periods."""
+    The panels show the region the solid covers over all the snapshots, widened by ``pad`` (a
+    number or one per axis; default: the larger side of that region along x, so that the recent
+    wake shows, and half of it along y); ``period`` labels the times in periods."""
     images = list(images)
     if not images:
         raise ValueError("plot_vorticity_instants needs at least one snapshot")
@@ -182,7 +184,7 @@ def plot_vorticity_instants(path: Path, images, title: str, vmax: float = 5.0, n
     raw = _solid_box(images, 0.0)
     if raw is not None:
         size = max(raw[1] - raw[0], raw[3] - raw[2])
-        box = _solid_box(images, 0.5 * size if pad is None else pad)
+        box = _solid_box(images, (size, 0.5 * size) if pad is None else pad)
     levels = np.linspace(-vmax, vmax, n_levels + 1)
     n = len(images)
     cols = 1 if n <= 3 else 2
