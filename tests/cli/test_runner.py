@@ -21,7 +21,7 @@ import pytest
 from finray import coupling, runner
 from finray.cases import get_case
 from finray.cli import main
-from finray.errors import ModelError, RunInterrupted
+from finray.errors import FinrayError, ModelError, RunInterrupted
 from finray.io.checkpoint import CheckpointError, load_checkpoint
 from finray.report import read_timeseries
 
@@ -344,6 +344,12 @@ def test_progress_rate_leaves_out_the_first_chunk_which_includes_the_compilation
     assert "100.0 steps/s" in line and "ETA 00:08" in line and "U = 0.500 L/s" in line
     p.update(300, info(300))
     assert "ETA 00:07" in stream.getvalue().split("\r")[-1]
+
+
+def test_negative_period_snapshots_are_refused_before_the_run(tmp_path):
+    with pytest.raises(FinrayError, match="period_snapshots must be 0 or more, got -2"):
+        runner.run_setup(_setup(), tmp_path / "run", progress=False, period_snapshots=-2)
+    assert not (tmp_path / "run").exists()
 
 
 def test_period_snapshots_fall_evenly_in_the_last_period():

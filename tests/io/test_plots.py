@@ -24,13 +24,13 @@ def _snapshot(xc: float, t: float) -> ImageData:
 
 def test_the_panels_cover_the_solid_over_all_instants_widened_by_the_pad(tmp_path):
     imgs = [_snapshot(4.0, 1.0), _snapshot(6.0, 2.0)]
-    box = plots._solid_box(imgs, 0.0)
+    box = plots._solid_extent(imgs)
     # the disk's cells over both instants: x from 3.55 to 6.45, y from 4.55 to 5.45
     assert box == pytest.approx((3.55, 6.45, 4.55, 5.45), abs=1e-9)
-    wide = plots._solid_box(imgs, 5.0)  # clipped to the domain's cell centres
+    wide = plots._widen(box, 5.0, imgs[0])  # clipped to the domain's cell centres
     assert wide == pytest.approx((0.05, 11.45, 0.05, 9.95), abs=1e-9)
-    assert plots._solid_box(imgs, (1.0, 0.5)) == pytest.approx((2.55, 7.45, 4.05, 5.95), abs=1e-9)
-    assert plots._solid_box([ImageData((0.0, 0.0), 0.1, (4, 4), {"vorticity": np.zeros((4, 4))})], 1.0) is None
+    assert plots._widen(box, (1.0, 0.5), imgs[0]) == pytest.approx((2.55, 7.45, 4.05, 5.95), abs=1e-9)
+    assert plots._solid_extent([ImageData((0.0, 0.0), 0.1, (4, 4), {"vorticity": np.zeros((4, 4))})]) is None
     path = plots.plot_vorticity_instants(tmp_path / "w.png", imgs, "two instants", period=2.0)
     assert path.stat().st_size > 1000
 

@@ -114,12 +114,13 @@ def report(out_dir: Path) -> dict:
     plots.append(plot_reference_kinematics(run.path / "kinematics.png", tab,
                                            f"three-link: reference body B0{_reynolds_label(meta)} (paper Fig. 5)",
                                            period=T, band=PAPER_ALPHA, band_label="paper Fig. 5: alpha range"))
-    img = run.last_snapshot()
+    # the last period's snapshots end with the run's last one (read once for both figures)
+    images = [vtk.read_vti(p) for _, p in last_period_snapshots(run.snapshots, T)]
+    img = images[-1] if images else None
     if img is not None:  # paper Fig. 6: -5..5 in 40 levels
         plots.append(plot_vorticity(run.path / "vorticity.png", img, vmax=5.0, n_levels=40))
-    instants = last_period_snapshots(run.snapshots, T)
-    if len(instants) >= 2:  # paper Fig. 6: five instants
-        plots.append(plot_vorticity_instants(run.path / "vorticity_instants.png", [vtk.read_vti(p) for _, p in instants],
+    if len(images) >= 2:  # paper Fig. 6: five instants
+        plots.append(plot_vorticity_instants(run.path / "vorticity_instants.png", images,
                                              "three-link: vorticity over the last period (paper Fig. 6)",
                                              vmax=5.0, n_levels=40, period=T))
     data = summary(run, headline, plots)

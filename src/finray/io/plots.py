@@ -126,10 +126,9 @@ def _draw_vorticity(ax, img, levels, cmap, box=None):
     return cf
 
 
-def _solid_box(images, pad):
-    """The bounding box of the solid (mask >= 1/2) over all ``images``, widened by ``pad`` on
-    each side (a number, or one per axis) and clipped to the domain; None without a solid."""
-    px, py = (float(pad), float(pad)) if np.ndim(pad) == 0 else (float(pad[0]), float(pad[1]))
+def _solid_extent(images):
+    """The bounding box ``(x0, x1, y0, y1)`` of the solid (mask >= 1/2) over all ``images``;
+    None without a solid."""
     lo, hi = [np.inf, np.inf], [-np.inf, -np.inf]
     for img in images:
         _, solid = _vorticity_slice(img)
@@ -139,12 +138,16 @@ def _solid_box(images, pad):
         x, y = img.coords(0), img.coords(1)
         lo = [min(lo[0], x[ii].min()), min(lo[1], y[jj].min())]
         hi = [max(hi[0], x[ii].max()), max(hi[1], y[jj].max())]
-    if not np.isfinite(lo[0]):
-        return None
-    img = images[0]
+    return None if not np.isfinite(lo[0]) else (lo[0], hi[0], lo[1], hi[1])
+
+
+def _widen(box, pad, img):
+    """``box`` widened by ``pad`` on each side (a number, or one per axis) and clipped to the
+    cell centres of ``img``'s domain."""
+    px, py = (float(pad), float(pad)) if np.ndim(pad) == 0 else (float(pad[0]), float(pad[1]))
     ends = [(img.coords(a)[0], img.coords(a)[-1]) for a in (0, 1)]
-    return (max(lo[0] - px, ends[0][0]), min(hi[0] + px, ends[0][1]),
-            max(lo[1] - py, ends[1][0]), min(hi[1] + py, ends[1][1]))
+    return (max(box[0] - px, ends[0][0]), min(box[1] + px, ends[0][1]),
+            max(box[2] - py, ends[1][0]), min(box[3] + py, ends[1][1]))
 
 
 def plot_vorticity(path: Path, img, title: str | None = None, vmax: float = 5.0, n_levels: int = 40,
@@ -180,11 +183,10 @@ def plot_vorticity_instants(path: Path, images, title: str, vmax: float = 5.0, n
     if not images:
         raise ValueError("plot_vorticity_instants needs at least one snapshot")
     plt = _plt()
-    box = None
-    raw = _solid_box(images, 0.0)
-    if raw is not None:
-        size = max(raw[1] - raw[0], raw[3] - raw[2])
-        box = _solid_box(images, (size, 0.5 * size) if pad is None else pad)
+    box = _solid_extent(images)
+    if box is not None:
+        size = max(box[1] - box[0], box[3] - box[2])
+        box = _widen(box, (size, 0.5 * size) if pad is None else pad, images[0])
     levels = np.linspace(-vmax, vmax, n_levels + 1)
     n = len(images)
     cols = 1 if n <= 3 else 2
