@@ -362,11 +362,19 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
 
 def run_coupled(cs: CoupledState, dt, model: Model, shapes: tuple, grid: Grid, prm: flow.FlowParams,
                 n_steps: int, config: flow.StepConfig = flow.StepConfig(), density_ratio=None,
-                windows: win.WindowPlan | None = None):
+                windows: win.WindowPlan | None = None, remat: bool = False):
     """``n_steps`` coupled steps as one jit-compiled ``lax.scan`` chunk.
 
     The window plan is made on the host from ``shapes`` unless given; ``prm`` (viscosity,
     frame velocity, density) is traced, so a new frame velocity does not recompile.
+
+    The chunk is differentiable: ``jax.grad`` of a scalar of the result (a displacement, a
+    torque) with respect to any leaf of ``model``, ``shapes``, ``prm`` or ``cs`` (a motion
+    law's amplitude or phase, a hinge stiffness, the viscosity) goes back through the fluid,
+    the masks and the tree (``tests/coupling/test_gradients.py``). Reverse mode keeps each
+    step's intermediates; ``remat=True`` recomputes them from each step's state in the
+    backward pass (``jax.checkpoint``), so the memory kept is the state per step, at about
+    one more forward step per step.
     """
     shapes = tuple(shapes)
     if density_ratio is None:
@@ -375,15 +383,15 @@ def run_coupled(cs: CoupledState, dt, model: Model, shapes: tuple, grid: Grid, p
         windows = win.plan_windows(grid, shapes, lift=config.lift, names=model.names)
     if cs.frame is None:
         cs = cs._replace(frame=jnp.zeros((grid.ndim,)))
-    return _run_chunk(cs, dt, model, shapes, grid, prm, n_steps, config, density_ratio, windows)
+    return _run_chunk(cs, dt, model, shapes, grid, prm, n_steps, config, density_ratio, windows, remat)
 
 
-@partial(jax.jit, static_argnames=("n_steps", "config", "windows"))
-def _run_chunk(cs, dt, model, shapes, grid, prm, n_steps, config, density_ratio, windows):
+@partial(jax.jit, static_argnames=("n_steps", "config", "windows", "remat"))
+def _run_chunk(cs, dt, model, shapes, grid, prm, n_steps, config, density_ratio, windows, remat=False):
     def body(s, _):
         return coupled_step(s, dt, model, shapes, grid, prm, config, density_ratio, windows)
 
-    return jax.lax.scan(body, cs, None, length=n_steps)
+    return jax.lax.scan(jax.checkpoint(body) if remat else body, cs, None, length=n_steps)
 
 
 # --------------------------------------------------------------------------- driver

@@ -1,0 +1,93 @@
+"""Gradients through the coupled solver: ``jax.grad`` of a swimmer's motion against finite differences.
+
+The coupled chunk (``coupling.run_coupled``: masks, penalisation, momentum projection of the
+tree, pressure projection, MBD step) is one pure function of the model, the shapes and the
+flow parameters, so reverse-mode derivatives of a swimmer's displacement with respect to its
+gait, or of a passive hinge's response with respect to its stiffness or the viscosity, go back
+through the fluid and the tree. Each test compares them with central differences of the same
+float64 run; ``remat=True`` (``jax.checkpoint`` per step) must give the same gradient.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from finray import coupling, swimmers
+from finray.bodies import geometry as geo
+from finray.fluid import flow
+from finray.fluid.grid import Grid
+from finray.mbd import Body, Hinge, build_model, inertia, initial_state
+from finray.mbd.model import Base
+from finray.mbd.motion import Sinusoid
+
+
+def _periodic_grid(nx, ny, h, origin):
+    return Grid((nx, ny), h, [("periodic", "periodic"), ("periodic", "periodic")], origin=origin,
+                dtype=jnp.float64)
+
+
+def test_gradient_of_three_link_displacement_wrt_gait_amplitude_matches_finite_difference():
+    """Self-propelled three-link (aspect-5 links, 2.4 cells thick), 20 steps of T/100 from rest:
+    d x_B0 / dA and d alpha / dA by reverse mode against central differences (step 1e-4).
+
+    Measured: agreement to 5e-5 (x) and 3e-6 (alpha) relative; the limited QUICK scheme is only
+    piecewise smooth, so the tolerance is 1e-3.
+    """
+    n = 12
+    grid = _periodic_grid(6 * n, 4 * n, 1 / n, (-3.0, -2.0))
+    prm = flow.params(grid, nu=1 / 200)
+    shapes = tuple(geo.Ellipse(1.0, 0.2) for _ in range(3))
+    base_model = swimmers.three_link(aspect=5.0)
+
+    def motion(amplitude, remat=False):
+        laws = tuple(dataclasses.replace(law, amplitude=amplitude) if isinstance(law, Sinusoid) else law
+                     for law in base_model.laws)
+        model = dataclasses.replace(base_model, laws=laws)
+        cs = coupling.CoupledState(initial_state(model), flow.initial_state(grid))
+        cs, _ = coupling.run_coupled(cs, 2 * math.pi / 100, model, shapes, grid, prm, 20, remat=remat)
+        return jnp.stack([cs.mbd.position[0], cs.mbd.orientation.reshape(())])
+
+    a0, eps = 1.0, 1e-4
+    jac = np.asarray(jax.jacrev(motion)(a0))
+    fd = (np.asarray(motion(a0 + eps)) - np.asarray(motion(a0 - eps))) / (2 * eps)
+    assert abs(fd[0]) > 1e-2 and abs(fd[1]) > 1e-1  # the gait moves and turns the swimmer
+    np.testing.assert_allclose(jac, fd, rtol=1e-3)
+    jac_remat = np.asarray(jax.jacrev(lambda a: motion(a, remat=True))(a0))
+    np.testing.assert_allclose(jac_remat, jac, rtol=1e-10)
+
+
+def test_gradient_of_passive_hinge_response_wrt_stiffness_and_viscosity_matches_finite_difference():
+    """A plate on a torsional spring, heaved at its leading edge (the flapping-plate set-up at
+    c/12 in a periodic box): the pitch after 30 steps is driven by the fluid alone, and its
+    derivatives with respect to the spring stiffness (a model leaf) and the viscosity (a flow
+    parameter) by reverse mode match central differences. Measured: 1e-9 relative."""
+    omega = 2 * math.pi
+    base = Base(modes={"x": "fixed", "angle": "fixed", "y": "prescribed"},
+                laws={"y": Sinusoid(0.25, omega, 0.0)})
+    bodies = [Body("driver", inertia.direct(1e-3, [0.0, 0.0], [[1e-6]])),
+              Body("plate", inertia.ellipse(1.0, 0.2, 1.0))]
+    hinges = [None, Hinge.at([0.0, 0.0], [0.5, 0.0], mode="passive", stiffness=3.0)]
+    model0 = build_model(bodies, [-1, 0], hinges, base=base, dim=2, law_horizon=1.0)
+    shapes = (None, geo.Ellipse(1.0, 0.2))
+    n = 12
+    grid = _periodic_grid(4 * n, 3 * n, 1 / n, (-1.5, -1.5))
+
+    def pitch(k, nu):
+        model = dataclasses.replace(model0, stiffness=model0.stiffness.at[1].set(k))
+        cs = coupling.CoupledState(initial_state(model), flow.initial_state(grid))
+        cs, _ = coupling.run_coupled(cs, 0.01, model, shapes, grid, flow.params(grid, nu=nu), 30)
+        return cs.mbd.q[1]
+
+    k0, nu0 = 3.0, 0.02
+    assert abs(float(pitch(k0, nu0))) > 0.1  # the fluid has pitched the plate
+    gk, gnu = (float(g) for g in jax.grad(pitch, argnums=(0, 1))(k0, nu0))
+    ek, enu = 1e-5, 1e-7
+    fdk = (float(pitch(k0 + ek, nu0)) - float(pitch(k0 - ek, nu0))) / (2 * ek)
+    fdnu = (float(pitch(k0, nu0 + enu)) - float(pitch(k0, nu0 - enu))) / (2 * enu)
+    assert abs(fdk) > 1e-3 and abs(fdnu) > 1e-2
+    np.testing.assert_allclose([gk, gnu], [fdk, fdnu], rtol=1e-5)
