@@ -376,6 +376,8 @@ def run_coupled(cs: CoupledState, dt, model: Model, shapes: tuple, grid: Grid, p
     backward pass (``jax.checkpoint``), so the memory kept is the state per step, at about
     one more forward step per step.
     """
+    if not isinstance(remat, bool):
+        raise ModelError(f"remat must be True or False, got {remat!r}")
     shapes = tuple(shapes)
     if density_ratio is None:
         density_ratio = density_ratios(model)

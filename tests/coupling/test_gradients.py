@@ -16,8 +16,9 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
-from finray import coupling, swimmers
+from finray import ModelError, coupling, swimmers
 from finray.bodies import geometry as geo
 from finray.fluid import flow
 from finray.fluid.grid import Grid
@@ -91,3 +92,12 @@ def test_gradient_of_passive_hinge_response_wrt_stiffness_and_viscosity_matches_
     fdnu = (float(pitch(k0, nu0 + enu)) - float(pitch(k0, nu0 - enu))) / (2 * enu)
     assert abs(fdk) > 1e-3 and abs(fdnu) > 1e-2
     np.testing.assert_allclose([gk, gnu], [fdk, fdnu], rtol=1e-5)
+
+
+def test_remat_that_is_not_a_bool_is_refused_before_compiling():
+    model = swimmers.three_link()
+    grid = _periodic_grid(24, 16, 1 / 4, (-3.0, -2.0))
+    cs = coupling.CoupledState(initial_state(model), flow.initial_state(grid))
+    with pytest.raises(ModelError, match="remat must be True or False, got 'yes'"):
+        coupling.run_coupled(cs, 0.01, model, tuple(geo.Ellipse(1.0, 0.5) for _ in range(3)), grid,
+                             flow.params(grid, nu=0.01), 1, remat="yes")
