@@ -5,7 +5,8 @@ tree, pressure projection, MBD step) is one pure function of the model, the shap
 flow parameters, so reverse-mode derivatives of a swimmer's displacement with respect to its
 gait, or of a passive hinge's response with respect to its stiffness or the viscosity, go back
 through the fluid and the tree. Each test compares them with central differences of the same
-float64 run; ``remat=True`` (``jax.checkpoint`` per step) must give the same gradient.
+float64 run; ``remat=True`` (``jax.checkpoint`` per step) must give the same gradient. The same
+purity lets ``jax.vmap`` run a batch of gaits as one computation.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import pytest
 
 from finray import ModelError, coupling, swimmers
 from finray.bodies import geometry as geo
+from finray.bodies import window as win
 from finray.fluid import flow
 from finray.fluid.grid import Grid
 from finray.mbd import Body, Hinge, build_model, inertia, initial_state
@@ -92,6 +94,65 @@ def test_gradient_of_passive_hinge_response_wrt_stiffness_and_viscosity_matches_
     fdnu = (float(pitch(k0, nu0 + enu)) - float(pitch(k0, nu0 - enu))) / (2 * enu)
     assert abs(fdk) > 1e-3 and abs(fdnu) > 1e-2
     np.testing.assert_allclose([gk, gnu], [fdk, fdnu], rtol=1e-5)
+
+
+def test_a_batch_of_gaits_under_vmap_equals_the_separate_runs():
+    """Two gait amplitudes as one ``vmap``-ed coupled chunk (the windows' starts become batched
+    indices): each swimmer's displacement and rotation equal those of its own run to 1e-12."""
+    n = 12
+    grid = _periodic_grid(6 * n, 4 * n, 1 / n, (-3.0, -2.0))
+    prm = flow.params(grid, nu=1 / 200)
+    shapes = tuple(geo.Ellipse(1.0, 0.2) for _ in range(3))
+    base_model = swimmers.three_link(aspect=5.0)
+
+    def motion(amplitude):
+        laws = tuple(dataclasses.replace(law, amplitude=amplitude) if isinstance(law, Sinusoid) else law
+                     for law in base_model.laws)
+        model = dataclasses.replace(base_model, laws=laws)
+        cs = coupling.CoupledState(initial_state(model), flow.initial_state(grid))
+        cs, _ = coupling.run_coupled(cs, 2 * math.pi / 100, model, shapes, grid, prm, 20)
+        return jnp.stack([cs.mbd.position[0], cs.mbd.orientation.reshape(())])
+
+    amplitudes = [0.6, 1.0]
+    batch = np.asarray(jax.jit(jax.vmap(motion))(jnp.asarray(amplitudes)))
+    single = np.stack([np.asarray(motion(a)) for a in amplitudes])
+    assert abs(single[1, 1] - single[0, 1]) > 0.1  # the two gaits turn the swimmer differently
+    np.testing.assert_allclose(batch, single, rtol=1e-12, atol=1e-14)
+
+
+def test_gradient_wrt_link_width_goes_through_the_masks_and_the_inertia():
+    """The links' width as one parameter of the shapes (the masks) and of the inertia
+    (``inertia.ellipse``): d alpha / d width after 20 steps by reverse mode against a central
+    difference (measured: 4e-5 relative). The windows are planned once from concrete shapes; a
+    coupled run asked to plan them from traced shapes says how to do it instead."""
+    n = 12
+    grid = _periodic_grid(6 * n, 4 * n, 1 / n, (-3.0, -2.0))
+    prm = flow.params(grid, nu=1 / 200)
+    base_model = swimmers.three_link(aspect=5.0)
+    plan = win.plan_windows(grid, tuple(geo.Ellipse(1.0, 0.2) for _ in range(3)))
+
+    def rotation(width, windows=plan):
+        a, b = 0.5, 0.5 * width
+        mass = jnp.pi * a * b  # density ratio 1
+        inertia = jnp.diag(jnp.stack([mass * (a * a + b * b) / 4.0, mass, mass]))
+        model = dataclasses.replace(base_model, inertia=jnp.stack([inertia] * 3), mass=jnp.full(3, mass))
+        shapes = tuple(geo.Ellipse(1.0, width) for _ in range(3))
+        cs = coupling.CoupledState(initial_state(model), flow.initial_state(grid))
+        cs, _ = coupling.run_coupled(cs, 2 * math.pi / 100, model, shapes, grid, prm, 20, windows=windows,
+                                     density_ratio=jnp.ones(3))
+        return cs.mbd.orientation.reshape(())
+
+    np.testing.assert_allclose(np.asarray(rotation(0.2)), np.asarray(
+        coupling.run_coupled(coupling.CoupledState(initial_state(base_model), flow.initial_state(grid)),
+                             2 * math.pi / 100, base_model, tuple(geo.Ellipse(1.0, 0.2) for _ in range(3)),
+                             grid, prm, 20)[0].mbd.orientation), rtol=1e-12)  # the same model as three_link()
+    w0, eps = 0.2, 1e-4
+    g = float(jax.grad(rotation)(w0))
+    fd = (float(rotation(w0 + eps)) - float(rotation(w0 - eps))) / (2 * eps)
+    assert abs(fd) > 1e-2
+    np.testing.assert_allclose(g, fd, rtol=1e-3)
+    with pytest.raises(ModelError, match="planned from concrete shapes"):
+        jax.grad(lambda w: rotation(w, windows=None))(w0)
 
 
 def test_remat_that_is_not_a_bool_is_refused_before_compiling():

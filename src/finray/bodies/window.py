@@ -114,12 +114,19 @@ def plan_windows(grid: Grid, shapes: Sequence, width: float = 1.0, lift=(2.0, 3.
     distances of the surface-force routine (they set the halo of the outer windows);
     ``wrap``: windows wrap around periodic axes (bodies may cross a periodic boundary);
     ``band_factor``: safety factor on the sampled size of each body's interface band.
-    Plans are cached on the grid, the shapes' values and the options.
+    Plans are cached on the grid, the shapes' values and the options. The plan is made on the
+    host from concrete values, also when called while a caller's function is being traced
+    (``jax.jit`` or ``jax.vmap`` around ``coupling.run_coupled``).
     """
+    if any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(tuple(shapes))):
+        raise ModelError("the windows are planned from concrete shapes, and these are traced (a shape "
+                         "parameter under jax.grad, jit or vmap): plan them outside from concrete shapes, "
+                         "windows = plan_windows(grid, shapes), and pass windows=... to the coupled run")
     key = _plan_key(grid, shapes, (width, tuple(lift), wrap, band_factor))
     if key is not None and key in _PLANS:
         return _PLANS[key]
-    plan = _plan_windows(grid, shapes, width, lift, names, wrap, band_factor)
+    with jax.ensure_compile_time_eval():
+        plan = _plan_windows(grid, shapes, width, lift, names, wrap, band_factor)
     if key is not None:
         if len(_PLANS) >= 64:
             _PLANS.pop(next(iter(_PLANS)))
