@@ -123,14 +123,13 @@ def plan_windows(grid: Grid, shapes: Sequence, width: float = 1.0, lift=(2.0, 3.
                          "parameter under jax.grad, jit or vmap): plan them outside from concrete shapes, "
                          "windows = plan_windows(grid, shapes), and pass windows=... to the coupled run")
     key = _plan_key(grid, shapes, (width, tuple(lift), wrap, band_factor))
-    if key is not None and key in _PLANS:
+    if key in _PLANS:
         return _PLANS[key]
     with jax.ensure_compile_time_eval():
         plan = _plan_windows(grid, shapes, width, lift, names, wrap, band_factor)
-    if key is not None:
-        if len(_PLANS) >= 64:
-            _PLANS.pop(next(iter(_PLANS)))
-        _PLANS[key] = plan
+    if len(_PLANS) >= 64:
+        _PLANS.pop(next(iter(_PLANS)))
+    _PLANS[key] = plan
     return plan
 
 
@@ -138,16 +137,13 @@ _PLANS: dict = {}
 
 
 def _plan_key(grid: Grid, shapes, options):
-    """A hashable key of the grid's geometry and the shapes' structure and values (None when a
-    value is not concrete, e.g. traced)."""
+    """A hashable key of the grid's geometry and the shapes' structure and concrete values."""
     leaves, tree = jax.tree_util.tree_flatten(tuple(shapes), is_leaf=lambda x: x is None)
     vals = []
     for x in leaves:
         if x is None:
             vals.append(None)
             continue
-        if isinstance(x, jax.core.Tracer):
-            return None
         a = np.asarray(x)
         vals.append((a.dtype.str, a.shape, a.tobytes()))
     kinds = tuple(grid.kind(a, s) for a in range(grid.ndim) for s in (0, 1))
