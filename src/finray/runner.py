@@ -251,7 +251,8 @@ def _clock(seconds: float) -> str:
 
 
 class _Progress:
-    """One ``\\r`` line on stderr: simulated time, bar, %, steps/s, ETA, swimming speed.
+    """One ``\\r`` line on stderr: simulated time, bar, %, steps/s, ETA, swimming speed (of a
+    tree whose base has a free degree of freedom; a towed or tethered one's is prescribed).
 
     The rate is that of the last ``RATE_WINDOW`` chunks, measured from the end of the first
     one: the first chunk includes the compilation (often most of a short run's wall time),
@@ -267,6 +268,7 @@ class _Progress:
         self.track: deque = deque()
         self.marks: deque = deque(maxlen=self.RATE_WINDOW + 1)  # (wall, step) of recent updates
         self.shown = False
+        self.swims = bool(setup.model.free_base_dofs)
 
     def speed(self, t, pos) -> float:
         """Mean speed of the reference body over the last period (or the last chunk)."""
@@ -294,9 +296,9 @@ class _Progress:
 
     def update(self, step: int, info) -> None:
         st = info.state
-        u = self.speed(np.asarray(st.t), np.asarray(st.position))
         if not self.enabled:
             return
+        u = self.speed(np.asarray(st.t), np.asarray(st.position)) if self.swims else None
         s = self.setup
         rate, steady = self.rate(step, time.perf_counter())
         frac = step / s.n_steps
@@ -304,9 +306,9 @@ class _Progress:
         t = float(np.asarray(st.t)[-1])
         width = 20
         fill = int(round(width * frac))
-        speed = f"U = {u / s.body_length:.3f} L/s" if s.body_length else f"U = {u:.3g}"
+        speed = "" if u is None else f"U = {u / s.body_length:.3f} L/s " if s.body_length else f"U = {u:.3g} "
         self.stream.write(f"\r  {s.name} t = {t:.3f} / {s.t_end:.3f} [{'#' * fill}{'.' * (width - fill)}] "
-                          f"{100 * frac:5.1f}%  {rate:7.1f} steps/s  ETA {_clock(eta)}  {speed} ")
+                          f"{100 * frac:5.1f}%  {rate:7.1f} steps/s  ETA {_clock(eta)}  {speed}")
         self.stream.flush()
         self.shown = True
 

@@ -327,7 +327,8 @@ def test_progress_rate_leaves_out_the_first_chunk_which_includes_the_compilation
     import io
     from types import SimpleNamespace
 
-    setup = SimpleNamespace(name="tiny", t_end=10.0, n_steps=1000, period=1.0, body_length=1.0)
+    setup = SimpleNamespace(name="tiny", t_end=10.0, n_steps=1000, period=1.0, body_length=1.0,
+                            model=SimpleNamespace(free_base_dofs=(0, 1, 2)))
     stream = io.StringIO()
     clock = iter([1000.0, 1030.0, 1031.0, 1032.0])
     monkeypatch.setattr(runner.time, "perf_counter", lambda: next(clock))
@@ -344,6 +345,22 @@ def test_progress_rate_leaves_out_the_first_chunk_which_includes_the_compilation
     assert "100.0 steps/s" in line and "ETA 00:08" in line and "U = 0.500 L/s" in line
     p.update(300, info(300))
     assert "ETA 00:07" in stream.getvalue().split("\r")[-1]
+
+
+def test_progress_of_a_towed_tree_shows_no_swimming_speed():
+    # a base without a free degree of freedom (towed, tethered) does not swim: its speed over a
+    # period is that of its prescribed motion, so the line leaves it out
+    import io
+    from types import SimpleNamespace
+
+    setup = SimpleNamespace(name="towed", t_end=1.0, n_steps=10, period=1.0, body_length=1.0,
+                            model=SimpleNamespace(free_base_dofs=()))
+    stream = io.StringIO()
+    p = runner._Progress(setup, 0, True, stream=stream)
+    t = np.linspace(0.1, 1.0, 10)
+    p.update(10, SimpleNamespace(state=SimpleNamespace(t=t, position=np.stack([t, 0 * t], -1))))
+    line = stream.getvalue().split("\r")[-1]
+    assert "towed t = 1.000 / 1.000" in line and "steps/s" in line and "U =" not in line
 
 
 def test_negative_period_snapshots_are_refused_before_the_run(tmp_path):
