@@ -38,3 +38,22 @@ def test_the_panels_cover_the_solid_over_all_instants_widened_by_the_pad(tmp_pat
 def test_a_figure_of_instants_needs_a_snapshot(tmp_path):
     with pytest.raises(ValueError, match="at least one snapshot"):
         plots.plot_vorticity_instants(tmp_path / "w.png", [], "none")
+
+
+def test_a_start_up_peak_is_left_beyond_the_axis_and_said_so():
+    # a force of amplitude 1 about 0.5 after an impulsive start of 30 at t = 0: the axis fits the
+    # settled signal (0.5 +- 1, 10% margin), not the peak, and the plot says a peak lies beyond
+    plt = plots._plt()
+    t = np.linspace(0.0, 5.0, 501)
+    f = 0.5 + np.sin(2 * np.pi * t)
+    f[0] = 30.0
+    fig, ax = plt.subplots()
+    assert plots.limit_to_settled(ax, t, [f], 0.5)
+    lo, hi = ax.get_ylim()
+    assert lo == pytest.approx(-0.5 - 0.2, abs=1e-3) and hi == pytest.approx(1.5 + 0.2, abs=1e-3)
+    assert any("beyond the axis" in x.get_text() for x in ax.texts)
+    fig2, ax2 = plt.subplots()
+    assert not plots.limit_to_settled(ax2, t[1:], [f[1:]], 0.5)  # nothing beyond: no note
+    assert not ax2.texts
+    plt.close(fig)
+    plt.close(fig2)

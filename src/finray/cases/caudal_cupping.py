@@ -96,7 +96,7 @@ def _x_force_momentum(tab: dict, body: str) -> np.ndarray | None:
 
 def report(out_dir: Path) -> dict:
     """Headline numbers and the force plot (paper Fig. 17) of one Strouhal number's run."""
-    from finray.io.plots import _plt, plot_vortex_planes, save_figure
+    from finray.io.plots import _plt, limit_to_settled, plot_vortex_planes, save_figure
 
     run = read_run_folder(out_dir)
     if run.steps_done < 2:
@@ -125,8 +125,11 @@ def report(out_dir: Path) -> dict:
     ax.plot(t[shown] / T, ped[shown], label="peduncle")
     ax.plot(t[shown] / T, fin[shown], label="caudal fin")
     ax.plot(t[shown] / T, (ped + fin)[shown], "k", lw=0.8, label="total (eq. 26)")
+    curves = [ped[shown], fin[shown], (ped + fin)[shown]]
     if mp is not None:
         ax.plot(t[shown] / T, -(mp + mf)[shown], "k:", lw=0.8, label="total, momentum exchange")
+        curves.append(-(mp + mf)[shown])
+    limit_to_settled(ax, t[shown] / T, curves, t[shown][0] / T + 0.5)  # the impulsive start's peak
     ax.axhline(0.0, color="0.6", lw=0.6)
     ax.set_xlabel("t / T")
     ax.set_ylabel("thrust -F_x (N); positive: propulsion")

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["plot_reference_body", "plot_reference_kinematics", "plot_vorticity", "plot_vorticity_instants",
-           "animate_vorticity"]
+           "animate_vorticity", "limit_to_settled"]
 
 
 def _plt():
@@ -274,6 +274,31 @@ def plot_vortex_planes(path: Path, img, title: str | None = None, vmax: float = 
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def limit_to_settled(ax, t, curves, t_from: float, margin: float = 0.1) -> bool:
+    """Fit the y axis to the ``curves`` (arrays over ``t``) from ``t_from`` on, so that a start-up
+    peak (an impulsive start's force, many times the periodic one) does not flatten the rest.
+    When the earlier values go beyond the axis, says so on the plot; returns whether it did."""
+    t = np.asarray(t)
+    later = t >= t_from
+    if not np.any(later):
+        return False
+    vals = np.concatenate([np.asarray(c)[later] for c in curves])
+    vals = vals[np.isfinite(vals)]
+    if vals.size == 0:
+        return False
+    lo, hi = float(vals.min()), float(vals.max())
+    pad = margin * (hi - lo) if hi > lo else max(abs(hi), 1e-12) * margin
+    lo, hi = lo - pad, hi + pad
+    early = np.concatenate([np.asarray(c)[~later] for c in curves])
+    early = early[np.isfinite(early)]
+    clipped = bool(early.size and (early.min() < lo or early.max() > hi))
+    ax.set_ylim(lo, hi)
+    if clipped:
+        ax.text(0.01, 0.98, "start-up peaks beyond the axis", transform=ax.transAxes, fontsize=7,
+                va="top", color="0.4")
+    return clipped
 
 
 def save_figure(fig, path: Path, dpi: int = 110) -> Path:
