@@ -19,8 +19,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import os
-import platform
 import time
 
 import jax
@@ -30,7 +28,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-import finray  # noqa: E402
+from _derivatives import header  # noqa: E402
 from finray import coupling, swimmers  # noqa: E402
 from finray.bodies import geometry as geo  # noqa: E402
 from finray.bodies import window as win  # noqa: E402
@@ -84,8 +82,7 @@ def main(argv=None):
     args = p.parse_args(argv)
 
     displacement, grid, n_steps = make_problem(args.cells_per_a, args.periods)
-    print(f"finray {finray.__version__}, jax {jax.__version__} on {jax.devices()[0]}; "
-          f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs")
+    print(header())
     print(f"three-link, Re 200, periodic 6a x 4a box at a/{args.cells_per_a} ({grid.shape[0]} x {grid.shape[1]} "
           f"cells), {n_steps} steps of T/500, float64")
 

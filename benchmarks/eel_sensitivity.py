@@ -18,18 +18,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
-import platform
-import time
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
 
-import finray  # noqa: E402
+from _derivatives import central_difference, header, value_and_jacobian  # noqa: E402
 from finray import coupling  # noqa: E402
 from finray.bodies import window as win  # noqa: E402
 from finray.casefile import build_setup, load_case, shipped_case_text  # noqa: E402
@@ -80,20 +76,14 @@ def main(argv=None):
     args = p.parse_args(argv)
     f, s, re0 = speed_ratio(args.cells_per_l, args.periods)
     p0 = jnp.asarray([0.125, 0.03125, 1.0, re0])
-    print(f"finray {finray.__version__}, jax {jax.__version__} on {jax.devices()[0]}; "
-          f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs")
+    print(header())
     print(f"carling-eel, 6 l x 2 l at rest, {s.grid.shape[0]} x {s.grid.shape[1]} cells (l/{args.cells_per_l}), "
           f"{s.n_steps} steps of T/300, float64")
-    fj = jax.jit(f)
-    t0 = time.perf_counter()
-    u0 = float(fj(p0))
-    t1 = time.perf_counter()
-    g = np.asarray(jax.jit(jax.grad(f))(p0))
-    t2 = time.perf_counter()
-    print(f"speed over period {args.periods:g}: {u0:.4f} of the wave speed (forward {t1 - t0:.0f} s, "
-          f"gradient {t2 - t1:.0f} s, both with compilation)")
-    eps = 1e-3
-    fd = (float(fj(p0.at[0].add(eps))) - float(fj(p0.at[0].add(-eps)))) / (2 * eps)
+    fj, u0, g, t_f, t_g = value_and_jacobian(f, p0)
+    u0 = float(u0)
+    print(f"speed over period {args.periods:g}: {u0:.4f} of the wave speed (forward {t_f:.0f} s, "
+          f"gradient {t_g:.0f} s, both with compilation)")
+    fd = float(central_difference(fj, p0, 0))
     print(f"check: dU/dA reverse mode {g[0]:+.5f}, central difference {fd:+.5f}")
     factor = CARLING / CONVERGED
     print(f"{'parameter':<20}{'value':>10}{'dU/dp':>12}{'d lnU/d lnp':>13}   alone, U x {factor:.2f} "

@@ -19,9 +19,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import os
-import platform
-import time
 
 import jax
 
@@ -30,7 +27,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-import finray  # noqa: E402
+from _derivatives import central_difference, header, value_and_jacobian  # noqa: E402
 from finray import coupling  # noqa: E402
 from finray.bodies import geometry as geo  # noqa: E402
 from finray.bodies import window as win  # noqa: E402
@@ -79,20 +76,13 @@ def main(argv=None):
     args = p.parse_args(argv)
     f, s = alpha_extremes(args.cells_per_a, args.periods)
     p0 = jnp.asarray([1.0, 0.2, 0.1, 200.0])
-    print(f"finray {finray.__version__}, jax {jax.__version__} on {jax.devices()[0]}; "
-          f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs")
+    print(header())
     print(f"three-link --quick set-up: {s.grid.shape[0]} x {s.grid.shape[1]} cells (a/{args.cells_per_a}), "
           f"{s.n_steps} steps of T/500, float64; parameters {dict(zip(NAMES, np.asarray(p0).tolist()))}")
-    fj = jax.jit(f)
-    t0 = time.perf_counter()
-    lo, hi = (float(x) for x in fj(p0))
-    t1 = time.perf_counter()
-    jac = np.asarray(jax.jit(jax.jacrev(f))(p0))
-    t2 = time.perf_counter()
+    fj, (lo, hi), jac, t_f, t_j = value_and_jacobian(f, p0)
     print(f"alpha over the run: {lo:+.4f} .. {hi:+.4f} rad (paper Fig. 5a: about -0.8 .. +0.2; "
-          f"forward {t1 - t0:.0f} s, Jacobian {t2 - t1:.0f} s, both with compilation)")
-    eps = 1e-3
-    fd = (np.asarray(fj(p0.at[0].add(eps))) - np.asarray(fj(p0.at[0].add(-eps)))) / (2 * eps)
+          f"forward {t_f:.0f} s, Jacobian {t_j:.0f} s, both with compilation)")
+    fd = central_difference(fj, p0, 0)
     print(f"check: d(alpha_min, alpha_max)/d(density ratio) reverse mode {jac[0, 0]:+.5f}, {jac[1, 0]:+.5f}; "
           f"central difference {fd[0]:+.5f}, {fd[1]:+.5f}")
     print(f"{'parameter':<15}{'value':>9}{'d alpha_min':>13}{'d alpha_max':>13}   alone, alpha_min = -0.8 needs")
