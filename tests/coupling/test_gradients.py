@@ -12,6 +12,7 @@ purity lets ``jax.vmap`` run a batch of gaits as one computation.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import jax
@@ -34,27 +35,33 @@ def _periodic_grid(nx, ny, h, origin):
                 dtype=jnp.float64)
 
 
+@functools.cache
+def _aspect5_three_link():
+    return swimmers.three_link(aspect=5.0)  # built outside any trace: the builder works on the host
+
+
+def _three_link_motion(amplitude, remat=False):
+    """B0's x and rotation after 20 steps of T/100 from rest: the self-propelled three-link with
+    aspect-5 links (2.4 cells thick) and gait amplitude ``amplitude``, Re 200, periodic box."""
+    n = 12
+    grid = _periodic_grid(6 * n, 4 * n, 1 / n, (-3.0, -2.0))
+    base_model = _aspect5_three_link()
+    laws = tuple(dataclasses.replace(law, amplitude=amplitude) if isinstance(law, Sinusoid) else law
+                 for law in base_model.laws)
+    model = dataclasses.replace(base_model, laws=laws)
+    cs = coupling.CoupledState(initial_state(model), flow.initial_state(grid))
+    cs, _ = coupling.run_coupled(cs, 2 * math.pi / 100, model, tuple(geo.Ellipse(1.0, 0.2) for _ in range(3)),
+                                 grid, flow.params(grid, nu=1 / 200), 20, remat=remat)
+    return jnp.stack([cs.mbd.position[0], cs.mbd.orientation.reshape(())])
+
+
 def test_gradient_of_three_link_displacement_wrt_gait_amplitude_matches_finite_difference():
-    """Self-propelled three-link (aspect-5 links, 2.4 cells thick), 20 steps of T/100 from rest:
-    d x_B0 / dA and d alpha / dA by reverse mode against central differences (step 1e-4).
+    """d x_B0 / dA and d alpha / dA by reverse mode against central differences (step 1e-4).
 
     Measured: agreement to 5e-5 (x) and 3e-6 (alpha) relative; the limited QUICK scheme is only
     piecewise smooth, so the tolerance is 1e-3.
     """
-    n = 12
-    grid = _periodic_grid(6 * n, 4 * n, 1 / n, (-3.0, -2.0))
-    prm = flow.params(grid, nu=1 / 200)
-    shapes = tuple(geo.Ellipse(1.0, 0.2) for _ in range(3))
-    base_model = swimmers.three_link(aspect=5.0)
-
-    def motion(amplitude, remat=False):
-        laws = tuple(dataclasses.replace(law, amplitude=amplitude) if isinstance(law, Sinusoid) else law
-                     for law in base_model.laws)
-        model = dataclasses.replace(base_model, laws=laws)
-        cs = coupling.CoupledState(initial_state(model), flow.initial_state(grid))
-        cs, _ = coupling.run_coupled(cs, 2 * math.pi / 100, model, shapes, grid, prm, 20, remat=remat)
-        return jnp.stack([cs.mbd.position[0], cs.mbd.orientation.reshape(())])
-
+    motion = _three_link_motion
     a0, eps = 1.0, 1e-4
     jac = np.asarray(jax.jacrev(motion)(a0))
     fd = (np.asarray(motion(a0 + eps)) - np.asarray(motion(a0 - eps))) / (2 * eps)
@@ -99,23 +106,9 @@ def test_gradient_of_passive_hinge_response_wrt_stiffness_and_viscosity_matches_
 def test_a_batch_of_gaits_under_vmap_equals_the_separate_runs():
     """Two gait amplitudes as one ``vmap``-ed coupled chunk (the windows' starts become batched
     indices): each swimmer's displacement and rotation equal those of its own run to 1e-12."""
-    n = 12
-    grid = _periodic_grid(6 * n, 4 * n, 1 / n, (-3.0, -2.0))
-    prm = flow.params(grid, nu=1 / 200)
-    shapes = tuple(geo.Ellipse(1.0, 0.2) for _ in range(3))
-    base_model = swimmers.three_link(aspect=5.0)
-
-    def motion(amplitude):
-        laws = tuple(dataclasses.replace(law, amplitude=amplitude) if isinstance(law, Sinusoid) else law
-                     for law in base_model.laws)
-        model = dataclasses.replace(base_model, laws=laws)
-        cs = coupling.CoupledState(initial_state(model), flow.initial_state(grid))
-        cs, _ = coupling.run_coupled(cs, 2 * math.pi / 100, model, shapes, grid, prm, 20)
-        return jnp.stack([cs.mbd.position[0], cs.mbd.orientation.reshape(())])
-
     amplitudes = [0.6, 1.0]
-    batch = np.asarray(jax.jit(jax.vmap(motion))(jnp.asarray(amplitudes)))
-    single = np.stack([np.asarray(motion(a)) for a in amplitudes])
+    batch = np.asarray(jax.jit(jax.vmap(_three_link_motion))(jnp.asarray(amplitudes)))
+    single = np.stack([np.asarray(_three_link_motion(a)) for a in amplitudes])
     assert abs(single[1, 1] - single[0, 1]) > 0.1  # the two gaits turn the swimmer differently
     np.testing.assert_allclose(batch, single, rtol=1e-12, atol=1e-14)
 
