@@ -33,6 +33,7 @@ from finray.bodies import geometry as geo  # noqa: E402
 from finray.bodies import window as win  # noqa: E402
 from finray.casefile import build_setup, load_case, shipped_case_text  # noqa: E402
 from finray.fluid import flow  # noqa: E402
+from finray.mbd.spatial import spatial_inertia  # noqa: E402
 
 NAMES = ("density ratio", "gap / a", "width / a", "Re")
 
@@ -52,7 +53,7 @@ def alpha_extremes(cells_per_a: int, periods: float):
         r, gap, width, re = p[0], p[1], p[2], p[3]
         a, b = 0.5, 0.5 * width
         mass = r * math.pi * a * b
-        inertia = jnp.stack([jnp.diag(jnp.stack([mass * (a * a + b * b) / 4.0, mass, mass]))] * 3)
+        inertia = jnp.stack([spatial_inertia(mass, jnp.zeros(2), mass * (a * a + b * b) / 4.0)] * 3)
         scale = (0.5 + 0.5 * gap) / abs(h0)
         model = dataclasses.replace(
             m0, inertia=inertia, mass=jnp.full(3, mass),

@@ -28,6 +28,7 @@ from finray.fluid.grid import Grid
 from finray.mbd import Body, Hinge, build_model, inertia, initial_state
 from finray.mbd.model import Base
 from finray.mbd.motion import Sinusoid
+from finray.mbd.spatial import spatial_inertia
 
 
 def _periodic_grid(nx, ny, h, origin):
@@ -127,7 +128,7 @@ def test_gradient_wrt_link_width_goes_through_the_masks_and_the_inertia():
     def rotation(width, windows=plan):
         a, b = 0.5, 0.5 * width
         mass = jnp.pi * a * b  # density ratio 1
-        inertia = jnp.diag(jnp.stack([mass * (a * a + b * b) / 4.0, mass, mass]))
+        inertia = spatial_inertia(mass, jnp.zeros(2), mass * (a * a + b * b) / 4.0)  # inertia.ellipse, traced
         model = dataclasses.replace(base_model, inertia=jnp.stack([inertia] * 3), mass=jnp.full(3, mass))
         shapes = tuple(geo.Ellipse(1.0, width) for _ in range(3))
         cs = coupling.CoupledState(initial_state(model), flow.initial_state(grid))
