@@ -89,6 +89,8 @@ class CoupledInfo(NamedTuple):
     band_excess: Any  # (nb,) interface cells beyond each body's static band size (0: forces complete)
     momentum: Any = None  # (nb, d) linear momentum of each body's mask after the step (rigid + deformation), world
     constraint_force: Any = None  # (nb, d) non-fluid force the projection applied to each body (hinges, base), world
+    deformation_power: Any = None  # (nb, 2) pressure and viscous power of the fluid on each body's deformation
+    #                                velocity (surface stress; None when no body deforms)
 
 
 def advance_configuration(model: Model, s: State, dt) -> State:
@@ -340,7 +342,10 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
     # stage impulses enter u^{n+1} with weight w_i; stage i's impulse is force_i * b_i dt
     torque = sum(w[i] * b_s[i] * stage_torque[i] for i in range(n))
     base_force = sum(w[i] * b_s[i] * stage_force[i] for i in range(n))
-    Fp, Fv, Mp, Mv, excess = window_surface_forces(v, p, grid, plan, bw, un, prm.nu, prm.rho, config.lift)
+    bf = window_surface_forces(v, p, grid, plan, bw, un, prm.nu, prm.rho, config.lift)
+    Fp, Fv, Mp, Mv, excess = bf[:5]
+    p_def = None if bf.deformation_power_pressure is None else jnp.stack(
+        [bf.deformation_power_pressure, bf.deformation_power_viscous], axis=-1)
     # the momentum exchange the coupled dynamics feels: F_fluid = dP/dt - constraint_force per body,
     # with P the mask momentum (rigid + deformation); power.momentum_exchange_force differentiates
     P_body = jax.vmap(spatial.mv)(IW, proj.twists)
@@ -356,7 +361,7 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
     new_mbd = mbd._replace(velocity=proj.velocity, qd=proj.qd)
     fluid = flow.FlowState(v, p, cs.fluid.t + dtf)
     info = CoupledInfo(new_mbd, torque, base_force, forces, st.max_div, flow._max_abs(v),
-                       frame, bw.edge, excess, momentum, constraint)
+                       frame, bw.edge, excess, momentum, constraint, p_def)
     return CoupledState(new_mbd, fluid, frame), info
 
 

@@ -16,7 +16,8 @@ surface-stress forces at its end), with the model and the shapes. It follows
   cross-check of the projection's constraint torques ``info.torque``; the base force it
   needs on a free base should vanish (the base residual, a coupling diagnostic);
 * :func:`input_power` (eq. 34), :func:`towing_power`, :func:`hydrodynamic_power`
-  ``P_h = sum_k W_k . v_k``, :func:`output_power` (eqs. 32-33),
+  ``P_h = sum_k W_k . v_k`` (plus :func:`deformation_power` on deforming bodies),
+  :func:`output_power` (eqs. 32-33),
   :func:`propulsive_efficiency` (eq. 31), :func:`force_coefficients` (eq. 30),
   :func:`strouhal_number` and :func:`swimming_velocity`;
 * :func:`fluid_energy` and :func:`fluid_power`: the fluid's own energy budget from the
@@ -36,10 +37,13 @@ stresses. The difference is the scheme's numerical dissipation, mostly the
 penalisation's in the smeared interface band, first order in ``h``: 31% of ``P_in`` at
 6 cells across a link, 19% at 12 (``benchmarks/energy_balance.py``, ``docs/power.md``).
 
-Not included: the deformation power ``sum_c f_c . u_def,c`` of deforming bodies (it
-needs the force density on the cells, which ``CoupledInfo`` does not carry); for a
-fin-ray fin :func:`input_power` uses eq. 34 as the paper does (pressure moment about
-the fin's base axis times the ray-averaged angular velocity, fin inertia neglected).
+Deforming bodies: ``P_h`` includes the power of the surface stresses on the deformation
+velocity, ``sum_c f_c . u_def,c`` (``CoupledInfo.deformation_power``, column
+``P_def_<b>``). For a fin-ray fin :func:`input_power` uses eq. 34 as the paper does
+(pressure moment about the fin's base axis times the ray-averaged angular velocity, fin
+inertia neglected); with the fin's inertia neglected, the power its deformation
+actuators deliver is ``-P_def``, which :func:`step_columns` gives beside eq. 34
+(``P_in_fin_<b>``) as a check of that approximation.
 
 Units are those of the inputs (SI: W, N, N m, J; per unit span in 2D).
 """
@@ -63,7 +67,7 @@ from finray.mbd.state import State
 __all__ = [
     "Wrenches", "stack_infos", "hydrodynamic_wrenches", "body_twists", "hinge_hydrodynamic_torques",
     "finite_difference_accelerations", "inverse_dynamics_torques", "actuated_hinges", "input_power",
-    "fin_input_power", "towing_power", "hydrodynamic_power", "body_kinetic_energy",
+    "fin_input_power", "towing_power", "hydrodynamic_power", "deformation_power", "body_kinetic_energy",
     "swimming_velocity", "output_power", "propulsive_efficiency", "force_coefficients",
     "strouhal_number", "tail_excursion", "FluidEnergy", "fluid_energy", "fluid_power",
     "period_window", "step_columns", "power_columns", "power_summary", "momentum_exchange_force",
@@ -326,10 +330,28 @@ def hydrodynamic_power(model: Model, states: State, wrenches) -> np.ndarray:
     """``P_h = sum_k W_k . v_k`` (T,), the power of the fluid on the bodies (``methods.md`` 3.3).
 
     ``W_k`` world axes about the body origin, ``v_k = [omega; v_O]`` world axes. Negative
-    when the bodies work on the fluid. The deformation part ``sum_c f_c . u_def,c`` is not
-    included (see the module docstring).
+    when the bodies work on the fluid. The rigid part: the deformation part ``sum_c f_c .
+    u_def,c`` of deforming bodies is :func:`deformation_power` (both are in ``P_h`` of
+    :func:`step_columns`).
     """
     return np.sum(np.asarray(wrenches, dtype=float) * body_twists(model, states), axis=(1, 2))
+
+
+def deformation_power(model: Model, shapes: Sequence, infos) -> np.ndarray | None:
+    """Power of the fluid on the deformation velocity of each body (T, N, 2), pressure and
+    viscous parts, ``sum_c f_c . u_def,c`` over the body's interface band (surface stresses;
+    zero for rigid bodies); ``None`` when no body deforms (``CoupledInfo.deformation_power``)."""
+    info = stack_infos(infos)
+    pd = getattr(info, "deformation_power", None)
+    if pd is None:
+        return None
+    pd = np.asarray(pd, dtype=float)
+    shaped = _shaped(shapes)
+    if pd.shape[1] != len(shaped):
+        raise ModelError(f"deformation power is given for {pd.shape[1]} bodies, the shapes name {len(shaped)}")
+    out = np.zeros((pd.shape[0], model.n_bodies, 2))
+    out[:, shaped] = pd
+    return out
 
 
 def body_kinetic_energy(model: Model, states: State) -> np.ndarray:
@@ -518,6 +540,9 @@ def power_columns(model: Model, shapes: Sequence, infos, *, period: float | None
     ``P_h``                     W       ``sum W_k . v_k``, fluid on bodies (negative: work on fluid)
     ``P_h_pressure``            W       pressure part of ``P_h``
     ``P_h_viscous``             W       viscous part of ``P_h``
+    ``P_h_deformation``         W       part of ``P_h`` on the deformation velocity of deforming bodies
+    ``P_def_<b>``               W       ``sum f . u_def`` on deforming body ``b`` (its actuators
+                                        deliver ``-P_def`` to the fluid; compare ``P_in_fin_<b>``)
     ``KE_body``                 J       kinetic energy of the bodies
     ``energy_residual``         W       ``dKE/dt - P_in - P_base - P_h`` (backward difference)
     ``P_out``                   W       eq. 32, ``F_prop . x`` times the mean speed along ``x``
@@ -594,6 +619,14 @@ def step_columns(model: Model, shapes: Sequence, infos, *, body_length: float = 
     cols["P_base"] = towing_power(model, st, info.base_force)
     cols["P_h_pressure"] = hydrodynamic_power(model, st, W.pressure)
     cols["P_h_viscous"] = hydrodynamic_power(model, st, W.viscous)
+    pd = deformation_power(model, shapes, info)
+    if pd is not None:  # the deformation part of P_h, split as the rigid part
+        cols["P_h_pressure"] = cols["P_h_pressure"] + pd[..., 0].sum(axis=1)
+        cols["P_h_viscous"] = cols["P_h_viscous"] + pd[..., 1].sum(axis=1)
+        cols["P_h_deformation"] = pd.sum(axis=(1, 2))
+        for j in _shaped(shapes):
+            if getattr(shapes[j], "velocity", None) is not None:  # the deforming bodies
+                cols[f"P_def_{model.names[j]}"] = pd[:, j].sum(axis=-1)
     cols["P_h"] = cols["P_h_pressure"] + cols["P_h_viscous"]
     cols["KE_body"] = body_kinetic_energy(model, st)
     U = swimming_velocity(model, st)
@@ -654,6 +687,7 @@ def power_summary(model: Model, shapes: Sequence, infos, *, period: float, n_per
     ``velocity`` (centre of mass), ``speed_bl_per_s``, ``speed_bl_per_period``,
     ``strouhal`` (``tail = (body, point in its frame)`` or ``excursion``),
     ``thrust`` (mean propulsive force along the swimming direction), ``Cf_<c>_<b>``,
+    ``P_h_deformation``, ``P_def_<b>`` and ``P_in_fin_<b>`` (deforming bodies and fins),
     ``energy_balance`` (``(<P_in> + <P_base> + <P_h> - dKE/T_w) / <P_in>``, the relative
     error of the body energy balance over the window, zero in exact arithmetic),
     ``dKE_body_dt`` (the bodies' kinetic-energy change over the window divided by its
@@ -694,7 +728,7 @@ def power_summary(model: Model, shapes: Sequence, infos, *, period: float, n_per
         out["tail_excursion"] = float(excursion)
         out["strouhal"] = strouhal_number(1.0 / period, excursion, speed)
     for k in cols:
-        if k.startswith("Cf_"):
+        if k.startswith(("Cf_", "P_def_", "P_in_fin_")) or k == "P_h_deformation":
             out[k] = float(np.mean(cols[k][win]))
     ke = cols["KE_body"]
     dke = (ke[-1] - ke[first - 1]) / span if first > 0 else float("nan")

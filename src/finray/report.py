@@ -71,7 +71,10 @@ def power_headline(tab: dict, last: np.ndarray) -> dict:
     ``power_in`` = <P_in> (eq. 34), ``power_to_fluid`` = -<P_h>, ``power_out`` = <F_prop> . x
     <U> . x with x along the mean centre-of-mass velocity (eqs. 32-33), ``efficiency`` =
     power_out / power_in (eq. 31), ``energy_gap`` = 1 - power_to_fluid / power_in (the
-    part of the input power the discretisation dissipates; ``docs/power.md``).
+    part of the input power the discretisation dissipates; ``docs/power.md``). With deforming
+    fins also ``power_fins_eq34`` = the fins' share of <P_in> (eq. 34) and
+    ``power_fins_deformation`` = -<P_h_deformation>, the power their deformation delivers to
+    the fluid by the surface stresses (what eq. 34 approximates, fin inertia neglected).
     """
     if "P_in" not in tab or not np.any(last):
         return {}
@@ -82,9 +85,13 @@ def power_headline(tab: dict, last: np.ndarray) -> dict:
     p_in = float(tab["P_in"][last].mean())
     p_fluid = -float(tab["P_h"][last].mean())
     p_out = float((F @ e) * (U @ e))
-    return {"power_in": p_in, "power_to_fluid": p_fluid, "power_out": p_out,
-            "efficiency": p_out / p_in if p_in else float("nan"),
-            "energy_gap": 1 - p_fluid / p_in if p_in else float("nan")}
+    out = {"power_in": p_in, "power_to_fluid": p_fluid, "power_out": p_out,
+           "efficiency": p_out / p_in if p_in else float("nan"),
+           "energy_gap": 1 - p_fluid / p_in if p_in else float("nan")}
+    if "P_h_deformation" in tab:
+        out["power_fins_eq34"] = float(sum(tab[k][last].mean() for k in tab if k.startswith("P_in_fin_")))
+        out["power_fins_deformation"] = -float(tab["P_h_deformation"][last].mean())
+    return out
 
 
 def summary(run: RunFolder, headline: dict, plots=()) -> dict:

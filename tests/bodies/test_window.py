@@ -126,7 +126,9 @@ def test_window_surface_forces_equal_the_full_grid_integral():
     plan = win.plan_windows(grid, shapes)
     bw = raster.window_masks(grid, plan, shapes, kin.poses, s.t)
     un, bw = raster.window_union(grid, plan, bw)
-    *got, excess = raster.window_surface_forces(u, p, grid, plan, bw, un, 0.01, 1.0)
+    res = raster.window_surface_forces(u, p, grid, plan, bw, un, 0.01, 1.0)
+    got, excess = res[:4], res.excess
+    assert res.deformation_power_pressure is None  # no body deforms
     assert np.all(np.asarray(excess) == 0)  # the static band holds every interface cell
     chi = raster.body_masks(grid, shapes, kin.poses, s.t)
     ref_un = raster.union_of(grid, chi)

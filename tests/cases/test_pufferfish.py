@@ -80,5 +80,8 @@ def test_quick_run_swims_forward_and_reports(tmp_path):
     for fin in ("dorsal", "anal", "caudal"):
         assert h[f"Cf_x_{fin}"] < 0
     assert h["power_in"] > 0
+    # the fins' deformation power by the surface stresses, beside eq. 34's approximation of it:
+    # both positive (the fins work on the fluid); eq. 34's share is part of power_in
+    assert h["power_fins_deformation"] > 0 and 0 < h["power_fins_eq34"] <= h["power_in"] * (1 + 1e-12)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert {"velocity.png", "force_coefficients.png"} <= set(summary["plots"])

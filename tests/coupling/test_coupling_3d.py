@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -39,3 +40,45 @@ def test_deforming_fin_swimmer_conserves_momentum_3d():
     # the body recoils laterally (y) from the beating fin and stays finite
     assert np.all(np.isfinite(np.asarray(cs.mbd.velocity)))
     assert abs(float(cs.mbd.velocity[4])) > 1e-5
+
+
+def test_deformation_power_of_a_rigidly_turning_fin_is_its_moment_times_the_rate():
+    """``CoupledInfo.deformation_power`` (``sum f . u_def`` over the interface band) of a fin
+    whose rays all turn by the same angle, a rigid rotation about its base axis ``k``: it equals
+    the surface-stress moment about the fin origin along ``k`` times ``phi_dot``, for the pressure
+    and viscous parts separately (round-off, float64). With eq. 34 then ``-P_def`` (pressure) is
+    the fin input power of ``power.fin_input_power``; the power columns add it to ``P_h``."""
+    from finray import power
+    from finray.mbd import forward_kinematics
+
+    amp, psi, omega = 0.4, 0.3, 2 * math.pi
+    fin = FinRays(theta_chord=jnp.array([-0.6, 0.6]), chord=jnp.array([0.35, 0.35]),
+                  amplitude=RayPolynomial((amp,)), phase=RayPolynomial((psi,)), omega=omega, thickness=0.1)
+    model = build_model([Body("body", inertia.ellipsoid(0.5, 0.15, 0.12, 1.0)),
+                         Body("caudal", inertia.box(0.3, 0.1, 0.4, 1.0))], [-1, 0],
+                        [None, Hinge.at([-0.5, 0.0, 0.0], angle=math.pi, mode="fixed")], dim=3)
+    shapes = (geo.Ellipsoid(0.5, 0.15, 0.12), fin)
+    n = 20
+    grid = Grid((3 * n, 30, 30), 1 / n, [("periodic", "periodic")] * 3, origin=(-1.5, -0.75, -0.75),
+                dtype=jnp.float64)
+    _, hist = coupling.simulate_coupled(model, shapes, grid, flow.params(grid, nu=0.01), initial_state(model),
+                                        0.01, 12, chunk=12)
+    info = power.stack_infos(hist)
+    st = info.state
+    pd = np.asarray(info.deformation_power)  # (T, 2 bodies, pressure | viscous)
+    assert np.all(pd[:, 0] == 0)  # the rigid body has no deformation velocity
+    poses = np.asarray(jax.vmap(lambda s: forward_kinematics(model, s).poses)(st))
+    k = poses[:, 1, :3, 2]  # the fin frame's z axis in world axes: its base axis
+    rate = amp * omega * np.cos(omega * np.asarray(st.t) + psi)
+    for part, M in ((0, info.forces.moment_pressure), (1, info.forces.moment_viscous)):
+        want = np.einsum("ta,ta->t", np.asarray(M)[:, 1], k) * rate
+        assert np.max(np.abs(want)) > 1e-4  # the fin works on the fluid
+        np.testing.assert_allclose(pd[:, 1, part], want, rtol=1e-9, atol=1e-12 * np.max(np.abs(want)))
+    cols = power.step_columns(model, shapes, hist)
+    np.testing.assert_allclose(cols["P_def_caudal"], pd[:, 1].sum(axis=-1), rtol=1e-12)
+    np.testing.assert_allclose(cols["P_h_deformation"], cols["P_def_caudal"], rtol=1e-12)
+    W = power.hydrodynamic_wrenches(model, shapes, info.forces)
+    rigid = power.hydrodynamic_power(model, st, W.total)
+    np.testing.assert_allclose(cols["P_h"], rigid + cols["P_def_caudal"], rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(-pd[:, 1, 0], cols["P_in_fin_caudal"], rtol=1e-9,
+                               atol=1e-12 * np.max(np.abs(pd[:, 1, 0])))

@@ -35,7 +35,7 @@ from finray.fluid.grid import Grid, _take, divergence, face_average
 __all__ = ["body_masks", "union_of", "owner_velocity", "divergence_target", "BodyWindows", "window_masks",
            "window_union", "window_arms", "window_owned_velocity", "window_solid_velocity", "window_faces",
            "window_penalize", "window_divergence_target",
-           "window_surface_forces"]
+           "window_surface_forces", "BandForces"]
 
 
 def _to_body(points, T, d):
@@ -494,8 +494,12 @@ def window_surface_forces(u, p, grid: Grid, plan: win.WindowPlan, bw: BodyWindow
     through the first two pressure samples, quadratically through the strain samples). Only the
     cells where the summand is nonzero are visited: those body ``k`` owns where ``grad chi != 0``,
     at most ``plan.band`` of them; the rate of strain is computed on the body's outer window.
-    Returns ``(Fp, Fv, Mp, Mv, excess)``, ``excess`` (nb,) the number of band cells beyond the
-    static size (0 unless the band estimate of :func:`plan_windows` was too small).
+    Returns :class:`BandForces`: ``(Fp, Fv, Mp, Mv, excess)``, ``excess`` (nb,) the number of
+    band cells beyond the static size (0 unless the band estimate of :func:`plan_windows` was too
+    small), and where bodies deform (``bw.deformation``) the power of the pressure and viscous
+    tractions on each body's deformation velocity, ``P_def = sum f_c . u_def,c`` (nb,), ``u_def``
+    at the band cells the mean of the two faces either side (``methods.md`` 3.3: the deformation
+    term of ``P_h``); ``None`` otherwise.
     """
     d, h, nb = grid.ndim, grid.h, plan.count
     ls = immersed.lift_points(lift)
@@ -542,4 +546,32 @@ def window_surface_forces(u, p, grid: Grid, plan: win.WindowPlan, bw: BodyWindow
     for f in (fp, fv):
         m = immersed._cross(r, f, d)
         out.append(jnp.sum(valid * m, axis=1) if d == 2 else jnp.sum(valid[..., None] * m, axis=1))
-    return out[0], out[1], out[2], out[3], excess
+    dpp = dpv = None
+    if bw.deformation is not None:
+        ud = jnp.stack([jnp.take_along_axis(_cell_mean(bw.deformation[a], a).reshape(nb, -1), cells, axis=1)
+                        for a in range(d)], axis=-1)
+        dpp, dpv = (jnp.sum(valid * jnp.sum(f * ud, axis=-1), axis=1) for f in (fp, fv))
+    return BandForces(out[0], out[1], out[2], out[3], excess, dpp, dpv)
+
+
+class BandForces(NamedTuple):
+    """What :func:`window_surface_forces` returns, per shaped body: pressure and viscous force
+    (nb, d) and moment about the body origin ((nb,) in 2D, (nb, 3) in 3D), the band cells beyond
+    the static size (nb,), and the pressure and viscous power on the deformation velocity (nb,),
+    ``None`` when no body deforms."""
+
+    pressure: Any
+    viscous: Any
+    moment_pressure: Any
+    moment_viscous: Any
+    excess: Any
+    deformation_power_pressure: Any = None
+    deformation_power_viscous: Any = None
+
+
+def _cell_mean(f, a: int):
+    """Cell-centre mean of a window face field (nb, *size) along window axis ``a`` (face ``j`` the
+    low face of cell ``j``; the high face of the last cell, outside the window, taken as 0)."""
+    ax, n = a + 1, f.shape[a + 1]
+    high = jnp.concatenate([_take(f, ax, 1, n), jnp.zeros_like(_take(f, ax, 0, 1))], axis=ax)
+    return 0.5 * (f + high)

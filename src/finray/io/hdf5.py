@@ -70,6 +70,7 @@ _EXACT = {
     "P_h": ("power", "power of the fluid on the bodies (negative: work on the fluid)"),
     "P_h_pressure": ("power", "pressure part of P_h"),
     "P_h_viscous": ("power", "viscous part of P_h"),
+    "P_h_deformation": ("power", "part of P_h on the deformation velocity of deforming bodies"),
     "KE_body": ("energy", "kinetic energy of the bodies"),
     "energy_residual": ("power", "dKE/dt - P_in - P_base - P_h (backward difference)"),
     "P_out": ("power", "output power, eq. 32"),
@@ -96,6 +97,7 @@ _PREFIX = (  # first match wins
     ("tau_h_", "moment", "hydrodynamic torque at the hinge of body {n}"),
     ("tau_id_", "moment", "actuator torque at the hinge of body {n} by inverse dynamics"),
     ("P_in_fin_", "power", "input power, eq. 34, of the fin-ray fin {n}"),
+    ("P_def_", "power", "power of the fluid on the deformation velocity of body {n}"),
     ("P_in_", "power", "input power of the actuated hinge of body {n} (tau qd)"),
 )
 
