@@ -84,6 +84,7 @@ def _cmd_run(args) -> int:
 
     out = Path(args.out) if args.out else Path("results") / name
     if sweep is None:
+        check(overrides)  # a bad --set fails before the run is announced or its folder made
         _check_writable(out)
         if progress:
             print(f"finray: running {name}{' (quick)' if args.quick else ''} -> {out}", file=sys.stderr)

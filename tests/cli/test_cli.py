@@ -64,6 +64,13 @@ def test_bad_parameters_give_one_line_errors(setting, message, tmp_path):
     assert message in r.stderr and "Traceback" not in r.stderr
 
 
+def test_a_bad_setting_fails_before_the_run_is_announced_or_its_folder_made(tmp_path):
+    out = tmp_path / "never"
+    r = _run("run", "three-link", "--out", str(out), "--set", "tme.periods=2")  # progress on
+    assert r.returncode == 2 and "did you mean 'time'" in r.stderr and "Traceback" not in r.stderr
+    assert "running" not in r.stderr and not out.exists()
+
+
 def test_model_errors_reach_the_cli_without_traceback(tmp_path):
     r = _run("run", "three-link-vacuum", "--quiet", "--out", str(tmp_path), "--set", "a=0")
     assert r.returncode == 2 and "Traceback" not in r.stderr and "'a' must be positive" in r.stderr
