@@ -19,7 +19,7 @@ from finray.io.output import write_json
 from finray.runner import PVD, TIMESERIES, read_run
 
 __all__ = ["RunFolder", "read_run_folder", "read_timeseries", "summary", "write_summary", "basic_report",
-           "last_period", "power_headline"]
+           "last_period", "power_headline", "vorticity_animation"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -119,6 +119,19 @@ def _need_rows(run: RunFolder) -> None:
         raise FinrayError(f"{run.path} has no time series yet (status {run.meta.get('status')!r})")
 
 
+def vorticity_animation(run: RunFolder, vmax: float = 5.0, length_unit: str = "a") -> list[Path]:
+    """``vorticity.gif`` of the run's field snapshots (one frame each, ``-vmax..vmax``; the middle
+    z layer in 3D), when there are two or more; the same as ``finray animate DIR``. Returns the
+    files written (none with fewer snapshots)."""
+    from finray.io.plots import animate_vorticity
+
+    files = [p for _, p in run.snapshots if p.exists()]
+    if len(files) < 2:
+        return []
+    return [animate_vorticity(run.path / "vorticity.gif", [lambda p=p: vtk.read_vti(p) for p in files],
+                              vmax=vmax, length_unit=length_unit)]
+
+
 def basic_report(out_dir: Path) -> dict:
     """Headline of the reference body (final position, mean velocity over the last period,
     angle range in 2D) and the plots: angle, trajectory, vorticity of the last snapshot."""
@@ -143,6 +156,7 @@ def basic_report(out_dir: Path) -> dict:
     img = run.last_snapshot()
     if img is not None:
         plots.append(plot_vorticity(run.path / "vorticity.png", img))
+    plots += vorticity_animation(run)
     data = summary(run, headline, plots)
     write_summary(run, data)
     return data

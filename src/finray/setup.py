@@ -28,7 +28,9 @@ class CoupledSetup:
     ``follow[a]``: the fluid frame follows the swimmer along axis ``a``.
     ``units``: "SI" or "case" (the case's own non-dimensional units).
     ``params`` are the flat parameters the setup was built from (kept with the run
-    so that it can be rebuilt, e.g. to resume).
+    so that it can be rebuilt, e.g. to resume). ``spec``: the validated case file it was
+    built from (:class:`finray.casefile.CaseSpec`; None for a set-up made in Python), which
+    the run folder keeps as ``case.toml``.
     """
 
     name: str
@@ -46,6 +48,7 @@ class CoupledSetup:
     follow: tuple[bool, ...] | None = None
     units: str = "SI"  # "SI" or "case" (non-dimensional): the units written with the time series
     params: dict[str, Any] = dataclasses.field(default_factory=dict)
+    spec: Any = dataclasses.field(default=None, compare=False, repr=False)
 
     @property
     def t_end(self) -> float:

@@ -96,13 +96,26 @@ def test_three_link_in_fluid_quick_matches_the_published_angle_range(tmp_path):
     assert -0.9 < head["alpha_min"] < -0.5 and 0.05 < head["alpha_max"] < 0.3
     assert head["mean_u"] > 0 and head["mean_v"] < 0
     for p in ("angle.png", "trajectory.png", "kinematics.png", "vorticity.png", "vorticity_instants.png",
-              "timeseries.csv"):
+              "vorticity.gif", "timeseries.csv"):
         assert (out / p).exists()
+    from PIL import Image
+
+    with Image.open(out / "vorticity.gif") as gif:  # one frame per snapshot (five below)
+        assert gif.n_frames == 5
     # the shipped case file's [output] applies to the named case too: period_snapshots = 5, the
     # vorticity at five instants of the (only) period (paper Fig. 6), the last at the end
     meta = json.loads((out / "run.json").read_text())
     assert meta["options"]["period_snapshots"] == 5
     assert sorted(p.name for p in (out / "fields").glob("*.vti")) == [f"step_{k:06d}.vti" for k in (100, 200, 300, 400, 500)]
+    # the folder keeps the case file as it ran (the quick variant applied): it rebuilds the same set-up
+    from finray.casefile import load_setup
+    from finray.cases import get_case
+
+    text = (out / "case.toml").read_text()
+    assert text.startswith("# finray case file, resolved from the shipped case three-link with --quick")
+    again, ran = load_setup(out / "case.toml"), get_case("three-link").build(quick=True)
+    assert (again.grid.shape, again.grid.h, again.dt, again.n_steps) == (ran.grid.shape, ran.grid.h, ran.dt, ran.n_steps)
+    assert again.model.names == ran.model.names and again.flow.nu == ran.flow.nu
 
 
 @pytest.mark.parametrize("option, message", [(("--snapshots", "-1"), "snapshots must be 0 or more"),

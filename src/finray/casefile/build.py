@@ -260,4 +260,4 @@ def build_setup(spec: S.CaseSpec) -> CoupledSetup:
     params.pop("quick", None)
     return CoupledSetup(spec.name, model, shapes, grid, prm, initial_state(model), dt=dt, n_steps=n_steps,
                         config=config, chunk=spec.time.chunk, period=spec.time.period, body_length=spec.length,
-                        follow=follow, units=spec.units, params=params)
+                        follow=follow, units=spec.units, params=params, spec=spec)

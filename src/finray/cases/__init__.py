@@ -70,7 +70,19 @@ class Case:
             from finray.casefile.run import run_options as output_options
 
             run_options = output_options(load_case(shipped_case_text(self.name), None, quick), **run_options)
-        runner.run_setup(self.builder(params), Path(out_dir), progress=progress, metadata=meta, **run_options)
+        setup = self.builder(params)
+        if setup.spec is not None:  # the case file as it runs, with the parameters applied
+            from finray.casefile import dump_case
+            from finray.casefile.run import CASE_FILE
+
+            how = ["--quick"] if quick else []
+            how += [f"--set {k}={v!r}" for k, v in (overrides or {}).items()]
+            header = (f"finray case file, resolved from the shipped case {self.name}"
+                      + (f" with {' '.join(how)}" if how else "")
+                      + "\nrun it again: finray run DIR/case.toml; resume this run: finray resume DIR")
+            Path(out_dir).mkdir(parents=True, exist_ok=True)
+            (Path(out_dir) / CASE_FILE).write_text(dump_case(setup.spec, header), encoding="utf-8")
+        runner.run_setup(setup, Path(out_dir), progress=progress, metadata=meta, **run_options)
         return self.report(out_dir)
 
     def _through_case_file(self, overrides: dict | None) -> bool:

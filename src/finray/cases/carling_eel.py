@@ -22,7 +22,8 @@ import numpy as np
 
 from finray.cases import Case, register
 from finray.errors import CaseError
-from finray.report import last_period, power_headline, read_run_folder, summary, write_summary
+from finray.report import (last_period, power_headline, read_run_folder, summary, vorticity_animation,
+                            write_summary)
 
 __all__ = ["report", "CARLING_SPEED_RATIO"]
 
@@ -86,6 +87,7 @@ def report(out_dir: Path) -> dict:
     if img is not None:  # the wake, paper Fig. 11: z vorticity from -3 to 3 (1/s) in 20 intervals
         plots.append(plot_vorticity(run.path / "vorticity.png", img, vmax=3.0, n_levels=20, length_unit="m",
                                     unit="1/s"))
+    plots += vorticity_animation(run, vmax=3.0, length_unit="m")
     data = summary(run, headline, plots)
     write_summary(run, data)
     return data

@@ -38,7 +38,7 @@ from finray.cases import Case, flat_parameters, read_sweep, register
 from finray.cases.vacuum import check_positive
 from finray.errors import CaseError
 from finray.io.output import write_json
-from finray.report import last_period, read_run_folder, summary, write_summary
+from finray.report import last_period, read_run_folder, summary, vorticity_animation, write_summary
 from finray.setup import CoupledSetup
 
 __all__ = ["build", "report", "sweep_report", "towing_speed", "STROUHAL", "HEAVE_AMPLITUDE", "FREQUENCY"]
@@ -142,6 +142,7 @@ def report(out_dir: Path) -> dict:
         plots.append(plot_vortex_planes(run.path / "vortex_planes.png", img, vmax=15.0, n_levels=16,
                                         centre=(0.0, 0.0, 0.0),
                                         title=f"caudal-cupping, St = {st:g}: |vorticity| (paper Fig. 18)"))
+    plots += vorticity_animation(run, vmax=15.0, length_unit="m")  # z vorticity, the middle z layer
     data = summary(run, headline, plots)
     write_summary(run, data)
     return data

@@ -32,7 +32,8 @@ from finray.cases import Case, flat_parameters, register
 from finray.cases.vacuum import check_positive
 from finray.errors import CaseError
 from finray.power import momentum_exchange_force
-from finray.report import last_period, power_headline, read_run_folder, summary, write_summary
+from finray.report import (last_period, power_headline, read_run_folder, summary, vorticity_animation,
+                            write_summary)
 from finray.setup import CoupledSetup
 
 __all__ = ["build", "report", "PAPER_BL_PER_S", "LIVE_FISH_BL_PER_S", "PAPER_POWER_IN", "PAPER_POWER_OUT",
@@ -140,6 +141,7 @@ def report(out_dir: Path) -> dict:
         centre = (float(cx[-1]) - 0.0, float(tab["com_y"][-1]), float(tab["com_z"][-1])) if "com_z" in tab else None
         plots.append(plot_vortex_planes(run.path / "vortex_planes.png", img, centre=centre,
                                         title="pufferfish: |vorticity| (paper Fig. 24)"))
+    plots += vorticity_animation(run, vmax=15.0, length_unit="m")  # z vorticity, the middle z layer
     data = summary(run, headline, plots)
     write_summary(run, data)
     return data

@@ -30,7 +30,8 @@ from finray.errors import CaseError
 from finray.io import vtk
 from finray.io.plots import (plot_reference_body, plot_reference_kinematics, plot_vorticity,
                              plot_vorticity_instants)
-from finray.report import last_period, power_headline, read_run_folder, summary, write_summary
+from finray.report import (last_period, power_headline, read_run_folder, summary, vorticity_animation,
+                            write_summary)
 from finray.setup import CoupledSetup
 
 #: the case file this module builds from (one source of truth for the set-up)
@@ -123,6 +124,7 @@ def report(out_dir: Path) -> dict:
         plots.append(plot_vorticity_instants(run.path / "vorticity_instants.png", images,
                                              "three-link: vorticity over the last period (paper Fig. 6)",
                                              vmax=5.0, n_levels=40, period=T))
+    plots += vorticity_animation(run, vmax=5.0)
     data = summary(run, headline, plots)
     write_summary(run, data)
     return data
