@@ -17,7 +17,7 @@ from finray.casefile.build import build_setup
 from finray.casefile.load import dump_case, load_case
 from finray.casefile.schema import CaseSpec
 
-__all__ = ["CASE_FILE", "run_case_file", "report_case_run", "reporter_for", "setup_of_run", "run_options"]
+__all__ = ["CASE_FILE", "run_case_file", "write_case_file", "report_case_run", "reporter_for", "setup_of_run", "run_options"]
 
 #: the resolved case file in a run folder
 CASE_FILE = "case.toml"
@@ -63,17 +63,25 @@ def run_case_file(source: str | Path, out_dir: Path, quick: bool = False, overri
         raise type(exc)(f"{where}: {exc}") from None
     reporter_for(spec.report)  # an unknown report name fails before the run
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     origin = Path(str(source)).name if "\n" not in str(source) else (label or "text")
-    how = ["--quick"] if quick else []
-    how += [f"--set {k}={v!r}" for k, v in overrides.items()]
-    header = (f"finray case file, resolved from {origin}" + (f" with {' '.join(how)}" if how else "")
-              + "\nrebuild or resume this run from it: finray resume DIR")
-    (out / CASE_FILE).write_text(dump_case(spec, header), encoding="utf-8")
+    write_case_file(out, spec, origin, quick, overrides, "rebuild or resume this run from it: finray resume DIR")
     meta = {"case_file": CASE_FILE, "source": origin, "quick": bool(quick), "overrides": overrides,
             "report": spec.report, "params": setup.params}
     runner.run_setup(setup, out, progress=progress, metadata=meta, **run_options(spec, **options))
     return reporter_for(spec.report)(out)
+
+
+def write_case_file(out_dir: Path, spec, origin: str, quick: bool, overrides: Mapping[str, Any] | None,
+                    hint: str) -> Path:
+    """The run folder's ``case.toml``: ``spec`` with every field explicit, under a header that
+    names where it came from (``origin``, ``--quick``, each ``--set``) and ``hint``."""
+    how = ["--quick"] if quick else []
+    how += [f"--set {k}={v!r}" for k, v in (overrides or {}).items()]
+    header = f"finray case file, resolved from {origin}" + (f" with {' '.join(how)}" if how else "") + "\n" + hint
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / CASE_FILE).write_text(dump_case(spec, header), encoding="utf-8")
+    return out / CASE_FILE
 
 
 def setup_of_run(out_dir: Path, meta: dict):

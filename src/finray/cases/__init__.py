@@ -72,16 +72,10 @@ class Case:
             run_options = output_options(load_case(shipped_case_text(self.name), None, quick), **run_options)
         setup = self.builder(params)
         if setup.spec is not None:  # the case file as it runs, with the parameters applied
-            from finray.casefile import dump_case
-            from finray.casefile.run import CASE_FILE
+            from finray.casefile.run import write_case_file
 
-            how = ["--quick"] if quick else []
-            how += [f"--set {k}={v!r}" for k, v in (overrides or {}).items()]
-            header = (f"finray case file, resolved from the shipped case {self.name}"
-                      + (f" with {' '.join(how)}" if how else "")
-                      + "\nrun it again: finray run DIR/case.toml; resume this run: finray resume DIR")
-            Path(out_dir).mkdir(parents=True, exist_ok=True)
-            (Path(out_dir) / CASE_FILE).write_text(dump_case(setup.spec, header), encoding="utf-8")
+            write_case_file(Path(out_dir), setup.spec, f"the shipped case {self.name}", quick, overrides,
+                            "run it again: finray run DIR/case.toml; resume this run: finray resume DIR")
         runner.run_setup(setup, Path(out_dir), progress=progress, metadata=meta, **run_options)
         return self.report(out_dir)
 
