@@ -337,15 +337,14 @@ def hydrodynamic_power(model: Model, states: State, wrenches) -> np.ndarray:
     return np.sum(np.asarray(wrenches, dtype=float) * body_twists(model, states), axis=(1, 2))
 
 
-def deformation_power(model: Model, shapes: Sequence, infos) -> np.ndarray | None:
+def deformation_power(model: Model, shapes: Sequence, power) -> np.ndarray | None:
     """Power of the fluid on the deformation velocity of each body (T, N, 2), pressure and
     viscous parts, ``sum_c f_c . u_def,c`` over the body's interface band (surface stresses;
-    zero for rigid bodies); ``None`` when no body deforms (``CoupledInfo.deformation_power``)."""
-    info = stack_infos(infos)
-    pd = getattr(info, "deformation_power", None)
-    if pd is None:
+    zero for rigid bodies), from the stacked ``CoupledInfo.deformation_power`` (T, nb, 2), one
+    row per shaped body in body order; ``None`` when no body deforms (``power`` is None)."""
+    if power is None:
         return None
-    pd = np.asarray(pd, dtype=float)
+    pd = np.asarray(power, dtype=float)
     shaped = _shaped(shapes)
     if pd.shape[1] != len(shaped):
         raise ModelError(f"deformation power is given for {pd.shape[1]} bodies, the shapes name {len(shaped)}")
@@ -619,7 +618,7 @@ def step_columns(model: Model, shapes: Sequence, infos, *, body_length: float = 
     cols["P_base"] = towing_power(model, st, info.base_force)
     cols["P_h_pressure"] = hydrodynamic_power(model, st, W.pressure)
     cols["P_h_viscous"] = hydrodynamic_power(model, st, W.viscous)
-    pd = deformation_power(model, shapes, info)
+    pd = deformation_power(model, shapes, getattr(info, "deformation_power", None))
     if pd is not None:  # the deformation part of P_h, split as the rigid part
         cols["P_h_pressure"] = cols["P_h_pressure"] + pd[..., 0].sum(axis=1)
         cols["P_h_viscous"] = cols["P_h_viscous"] + pd[..., 1].sum(axis=1)
