@@ -300,3 +300,19 @@ def test_fin_input_power_is_the_pressure_moment_about_the_fin_axis_times_the_mea
     total, per = power.input_power(model, st, np.zeros((5, 4)), shapes, W)
     # the pufferfish's hinges are prescribed: zero torque given, so only the fin term remains
     np.testing.assert_allclose(total, want, rtol=1e-10)
+
+
+def test_deformation_power_is_placed_per_body_and_a_wrong_body_count_is_refused():
+    """``power.deformation_power`` puts the shaped bodies' rows at their body indices (zero
+    elsewhere), gives None without deformation, and names the counts when they disagree."""
+    from finray.errors import ModelError
+
+    model = swimmers.pufferfish_tree()
+    shapes = (None, object(), None, object())  # two shaped bodies, 1 and 3
+    pd = np.arange(12.0).reshape(3, 2, 2)
+    out = power.deformation_power(model, shapes, pd)
+    np.testing.assert_array_equal(out[:, [1, 3]], pd)
+    assert not np.any(out[:, [0, 2]])
+    assert power.deformation_power(model, shapes, None) is None
+    with pytest.raises(ModelError, match="deformation power is given for 3 bodies, the shapes name 2"):
+        power.deformation_power(model, shapes, np.zeros((3, 3, 2)))
