@@ -145,7 +145,7 @@ class _TimeSeries:
         if not new:
             header = self.header()
             if header != names:
-                raise CheckpointError(f"{self.path} has columns {header}, the run writes {names}")
+                raise CheckpointError(_column_mismatch(self.path, header, names))
         cells = [[f"{v:.12g}" for v in r] for r in rows]
         text = "".join(",".join(r) + "\n" for r in cells)
         with open(self.path, "a", encoding="utf-8") as f:
@@ -320,6 +320,26 @@ class _Progress:
 
 
 # --------------------------------------------------------------------------- interruption
+
+
+def _column_mismatch(path: Path, header: list[str], names: list[str]) -> str:
+    """The message for a time series whose columns are not the ones the run writes (a folder
+    written by another version of finray, or a case changed under it): what differs, briefly."""
+    missing = [n for n in names if n not in header]
+    extra = [n for n in header if n not in names]
+
+    def few(xs):
+        return ", ".join(xs[:6]) + (f" and {len(xs) - 6} more" if len(xs) > 6 else "")
+
+    parts = []
+    if missing:
+        parts.append(f"the run writes {len(missing)} column(s) it lacks ({few(missing)})")
+    if extra:
+        parts.append(f"it has {len(extra)} column(s) the run does not write ({few(extra)})")
+    if not parts:
+        parts.append("its columns are in another order")
+    return (f"{path} does not match this run: {'; '.join(parts)}. It was written by another version of "
+            f"finray or for another case; run the case again into a new folder")
 
 
 class _Stop(Exception):

@@ -132,6 +132,28 @@ def test_resume_refuses_a_different_set_up(reference, tmp_path):
         runner.resume_setup(setup, reference, progress=False)
 
 
+def test_resume_into_a_folder_with_other_columns_names_what_differs(tmp_path):
+    """A folder whose time series has other columns (another finray version): the message says
+    which, briefly, and nothing in the folder is appended to."""
+    setup = _setup()
+    out = tmp_path / "run"
+    with pytest.raises(RunInterrupted):
+        runner.run_setup(setup, out, progress=False, checkpoint_every=1, metadata=_meta(setup),
+                         on_chunk=lambda p: p.step >= 100)
+    path = out / "timeseries.csv"
+    lines = path.read_text().splitlines(keepends=True)
+    cols = lines[0].rstrip("\n").split(",")
+    gone = cols[3]
+    lines[0] = ",".join(cols[:3] + ["an_old_column"] + cols[4:]) + "\n"
+    path.write_text("".join(lines))
+    with pytest.raises(CheckpointError) as err:
+        runner.resume_setup(setup, out, progress=False)
+    msg = str(err.value)
+    assert "does not match this run" in msg and gone in msg and "an_old_column" in msg
+    assert len(msg) < 600  # not the whole header twice
+    assert path.read_text() == "".join(lines)
+
+
 def test_a_folder_being_written_is_not_resumed_twice(reference):
     from finray.errors import FinrayError
 
