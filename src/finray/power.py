@@ -56,6 +56,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from finray.bodies.geometry import deforms
 from finray.errors import ModelError
 from finray.mbd import spatial
 from finray.mbd.dynamics import inverse_dynamics
@@ -624,7 +625,7 @@ def step_columns(model: Model, shapes: Sequence, infos, *, body_length: float = 
         cols["P_h_viscous"] = cols["P_h_viscous"] + pd[..., 1].sum(axis=1)
         cols["P_h_deformation"] = pd.sum(axis=(1, 2))
         for j in _shaped(shapes):
-            if getattr(shapes[j], "velocity", None) is not None:  # the deforming bodies
+            if deforms(shapes[j]):
                 cols[f"P_def_{model.names[j]}"] = pd[:, j].sum(axis=-1)
     cols["P_h"] = cols["P_h_pressure"] + cols["P_h_viscous"]
     cols["KE_body"] = body_kinetic_energy(model, st)

@@ -128,3 +128,11 @@ def test_sdf_and_velocity_together_equal_each_alone(axis):
             assert phi.dtype == phi1.dtype and u.dtype == u1.dtype
             np.testing.assert_array_equal(np.asarray(phi), np.asarray(phi1))
             np.testing.assert_array_equal(np.asarray(u), np.asarray(u1))
+
+
+def test_deforms_tells_fin_rays_from_rigid_shapes():
+    from finray.bodies import geometry as geo
+
+    assert geo.deforms(_caudal())
+    assert not geo.deforms(geo.Ellipse(0.5, 0.05)) and not geo.deforms(None)
+    assert not geo.deforms(geo.Circle(0.1) | geo.Circle(0.2))

@@ -28,7 +28,7 @@ from finray.pytrees import pytree_dataclass
 
 __all__ = [
     "Shape", "Circle", "Ellipse", "Ellipsoid", "Box", "TaperedCapsule", "Polygon", "Extruded",
-    "Union", "Placed", "naca_outline", "wedge",
+    "Union", "Placed", "naca_outline", "wedge", "deforms",
 ]
 
 
@@ -46,6 +46,12 @@ class Shape:
 
     def __or__(self, other: "Shape") -> "Shape":
         return Union((self, other))
+
+
+def deforms(shape) -> bool:
+    """Whether ``shape`` deforms: it has a deformation velocity ``velocity(p, t)`` in its own
+    frame (:class:`finray.bodies.deform.FinRays`); rigid shapes and ``None`` (no shape) do not."""
+    return getattr(shape, "velocity", None) is not None
 
 
 def concrete(*values) -> bool:

@@ -29,6 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from finray.bodies import window as win
+from finray.bodies.geometry import deforms
 from finray.fluid import immersed
 from finray.fluid.grid import Grid, _take, divergence, face_average
 
@@ -89,7 +90,7 @@ def owner_velocity(grid: Grid, shapes: Sequence, un: immersed.Union, poses, twis
     # to the faces below as the masks are
     u_cells = {k: deformation_world(shapes[j], _to_body(grid.cell_centers(), poses[j], d), poses[j], t, d,
                                     grid.dtype)
-               for k, j in enumerate(shaped) if getattr(shapes[j], "velocity", None) is not None}
+               for k, j in enumerate(shaped) if deforms(shapes[j])}
     us, ud = [], []
     for a in range(d):
         x = grid.face_centers(a)
@@ -228,11 +229,11 @@ def window_masks(grid: Grid, plan: win.WindowPlan, shapes: Sequence, poses, t, w
     W = (nb,) + tuple(plan.size)
     xc = [jnp.broadcast_to(x, W) for x in win.cell_coords(grid, plan.size, pl)]
     chis, defs = [], []
-    deforming = any(getattr(x, "velocity", None) is not None for x in sh)
+    deforming = any(deforms(x) for x in sh)
     for g in plan.groups:
         idx = np.asarray(g)
         (stacked, tree), Tg = _stack_group(sh, g, grid.dtype), Pg[idx]
-        moving = deforming and getattr(sh[g[0]], "velocity", None) is not None
+        moving = deforming and deforms(sh[g[0]])
 
         def mask(leaves, T, *x, tree=tree, moving=moving):
             shape = tree.unflatten(leaves)
