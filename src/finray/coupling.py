@@ -479,7 +479,7 @@ def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, m
                 raise ModelError(
                     f"bodies {model.names[ja]!r} and {model.names[jb]!r} overlap in {n} cells at the start, up to "
                     f"{reach / grid.h:.1f} cells from their hinge; at a joint they may overlap within "
-                    f"{allowed / grid.h:.1f} cells of it (the hinge's depth in the deeper body plus 2 cells): check the "
+                    f"{allowed / grid.h:.1f} cells of it (twice the hinge's depth in the deeper body, plus 2 cells): check the "
                     f"hinge position and the child's offset")
             raise ModelError(f"bodies {model.names[ja]!r} and {model.names[jb]!r} overlap in {n} cells at the start")
     plan = windows if windows is not None else win.plan_windows(grid, shapes, names=model.names)
@@ -492,8 +492,12 @@ def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, m
 def _joint_overlap(model: Model, grid: Grid, poses, parent: int, child: int, solid_a, solid_b):
     """How far the overlap of a parent and its child (``solid_a``, ``solid_b``: their cells with
     masks >= 1/2, in either order) reaches
-    from their hinge, and how far a joint overlap may reach: the hinge point's depth inside the
-    deeper of the two bodies (its distance to the nearest cell outside that body) plus two cells.
+    from their hinge, and how far a joint overlap may reach: twice the hinge point's depth inside
+    the deeper of the two bodies (its distance to the nearest cell outside that body), plus two
+    cells. A root buried at depth ``delta`` that leaves the other body's surface at 30 degrees or
+    more reaches ``delta / sin 30 = 2 delta`` from the hinge (a fin whose front rays lean along
+    the body, as the pufferfish's dorsal fin does); a child placed too close to its parent
+    overlaps far beyond that. The allowance is a length, so it holds at every resolution.
     The hinge point is the hinge frame's origin in 2D, the point of the hinge axis nearest to the
     child's origin in 3D."""
     d = grid.ndim
@@ -504,7 +508,7 @@ def _joint_overlap(model: Model, grid: Grid, poses, parent: int, child: int, sol
         c = c + z * float(z @ (poses[child][:3, 3] - c))
     r = np.sqrt(sum((np.asarray(x) - c[a]) ** 2 for a, x in enumerate(grid.cell_centers())))
     depth = max(float(r[~solid].min()) if (~solid).any() else 0.0 for solid in (solid_a, solid_b))
-    return float(r[solid_a & solid_b].max()), depth + 2.0 * grid.h
+    return float(r[solid_a & solid_b].max()), 2.0 * depth + 2.0 * grid.h
 
 
 def _window_message(model: Model, grid: Grid, plan: win.WindowPlan, shaped, k: int, when: str) -> str:

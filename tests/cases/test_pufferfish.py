@@ -85,3 +85,26 @@ def test_quick_run_swims_forward_and_reports(tmp_path):
     assert h["power_fins_deformation"] > 0 and 0 < h["power_fins_eq34"] <= h["power_in"] * (1 + 1e-12)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert {"velocity.png", "force_coefficients.png"} <= set(summary["plots"])
+
+
+def test_fin_roots_pass_the_joint_overlap_check_on_a_fine_grid():
+    """At h = 1.25 mm the dorsal fin's front rays, which leave the body at a shallow angle, overlap
+    it 4.3 cells from their hinge, more than the hinge's depth (2.2 cells) plus 2 cells; the joint
+    allowance is twice the depth plus 2 cells, a length that holds at every resolution, and a
+    child placed too close to its parent is still refused (tests/coupling/test_coupling.py)."""
+    from finray import coupling
+
+    s = get_case("pufferfish").build(overrides={
+        "domain.h": 0.00125, "domain.size": [0.14, 0.11, 0.11], "domain.reference_at": [0.05, 0.055, 0.055],
+        **{f"bodies[{i}].shape.thickness": 0.0025 for i in (1, 2, 3)}})
+    assert s.grid.shape == (112, 88, 88)
+    names = s.model.names
+    body, dorsal = names.index("body"), names.index("dorsal")
+    kin = kinematics.forward_kinematics(s.model, s.state)
+    from finray.bodies.raster import body_masks
+
+    chi = np.asarray(body_masks(s.grid, s.shapes, kin.poses, s.state.t)) >= 0.5
+    reach, allowed = coupling._joint_overlap(s.model, s.grid, np.asarray(kin.poses), body, dorsal, chi[body], chi[dorsal])
+    depth = (allowed - 2 * s.grid.h) / 2
+    assert reach > depth + 2 * s.grid.h  # the former allowance refused the shipped fins here
+    assert reach <= allowed  # what validate_swimmer asks of a parent and its child

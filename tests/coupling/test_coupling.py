@@ -136,7 +136,7 @@ def test_bad_coupled_input_gives_clear_errors():
     close = build_model([Body("B0", e), Body("B1", e), Body("B2", e)], [-1, 0, 0],
                         [None, Hinge.at([-0.6, 0.0], [-0.1, 0.0]), Hinge.at([0.6, 0.0], [0.6, 0.0])], dim=2)
     with pytest.raises(ModelError, match=r"bodies 'B0' and 'B1' overlap in \d+ cells at the start, up to 7\.\d cells "
-                       r"from their hinge; at a joint they may overlap within 3\.\d cells"):
+                       r"from their hinge; at a joint they may overlap within 5\.0 cells"):
         coupling.validate_swimmer(close, links, grid, initial_state(close))
     bad = build_model([Body("c", inertia.direct(0.0, [0, 0], 0.0, volume=1.0)), Body("d", inertia.ellipse(1, 1, 1))],
                       [-1, 0], [None, None], dim=2, fluid_density=1.0)
