@@ -19,7 +19,7 @@ from finray.io.output import write_json
 from finray.runner import PVD, TIMESERIES, read_run
 
 __all__ = ["RunFolder", "read_run_folder", "read_timeseries", "summary", "write_summary", "basic_report",
-           "last_period", "power_headline", "vorticity_animation"]
+           "last_period", "speed_per_period", "power_headline", "vorticity_animation"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,6 +63,21 @@ def last_period(t: np.ndarray, period: float | None) -> np.ndarray:
     if not period or len(t) == 0:
         return np.ones(len(t), bool)
     return t >= t[-1] - period + 1e-9
+
+
+def speed_per_period(t: np.ndarray, x: np.ndarray, period: float | None) -> list[float]:
+    """Mean velocity of a position ``x(t)`` over each whole period of a run: its displacement
+    over the period divided by the period's span, between the rows nearest to ``t0 + k T``.
+    The run starts at ``t0``, one step before the first row (row ``n`` holds the state after
+    step ``n``), so the first period is measured from the first row. Empty without a period or
+    before a whole period is done."""
+    t, x = np.asarray(t, float), np.asarray(x, float)
+    if not period or len(t) < 2:
+        return []
+    t0 = t[0] - (t[1] - t[0])
+    n = int(np.floor((t[-1] - t0) / period + 1e-6))
+    marks = [int(np.argmin(np.abs(t - (t0 + k * period)))) for k in range(n + 1)]
+    return [float((x[b] - x[a]) / (t[b] - t[a])) for a, b in zip(marks[:-1], marks[1:]) if t[b] > t[a]]
 
 
 def power_headline(tab: dict, last: np.ndarray) -> dict:

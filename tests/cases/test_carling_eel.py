@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from finray.cases import get_case
-from finray.report import read_timeseries
+from finray.report import read_timeseries, speed_per_period
 
 
 def test_a_short_quick_run_reports_speed_against_the_wave_speed(tmp_path):
@@ -24,7 +24,26 @@ def test_a_short_quick_run_reports_speed_against_the_wave_speed(tmp_path):
     assert h["speed_ratio"] == pytest.approx(h["mean_speed"] / h["wave_speed"], rel=1e-12)
     assert h["reference_speed_ratio"] == 0.77 and np.isfinite(h["force_ratio"])
     assert h["periods_done"] == pytest.approx(0.1, abs=0.02) and h["steps"] == len(t)
+    assert h["speed_ratio_per_period"] == []  # no whole period yet
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert {"velocity.png", "vorticity.png"} <= set(summary["plots"])
     for p in ("velocity.png", "vorticity.png"):
         assert (tmp_path / p).stat().st_size > 1000
+
+
+def test_speed_per_period_is_the_displacement_over_each_period():
+    """x = U t + a sin(2 pi t / T) + b t^2 sampled after each of 100 steps per period, as the time
+    series holds it (row n after step n): period k's mean velocity is U + b T (2 k - 1) exactly,
+    the oscillation cancelling over whole periods, except the first, which starts at the first
+    row (one step after the start: off by at most the oscillation's displacement in one step over
+    the period); a partial last period is left out."""
+    T, U, a, b = 0.5, -0.3, 0.2, 0.01
+    t = np.arange(1, 351) * (T / 100)  # 3.5 periods
+    x = U * t + a * np.sin(2 * np.pi * t / T) + b * t ** 2
+    v = speed_per_period(t, x, T)
+    assert len(v) == 3
+    for k, vk in enumerate(v[1:], start=2):
+        assert vk == pytest.approx(U + b * T * (2 * k - 1), rel=1e-9, abs=1e-12)
+    one_step = a * 2 * np.pi / 100 + abs(U) * T / 100
+    assert abs(v[0] - (U + b * T)) <= one_step / (T * 0.99)
+    assert speed_per_period(t, x, None) == [] and speed_per_period(t[:50], x[:50], T) == []

@@ -76,6 +76,8 @@ def test_quick_run_swims_forward_and_reports(tmp_path):
         assert key in h and np.isfinite(h[key])
     # from rest, the fins push the fish towards -x within the first period
     assert h["distance_body_lengths"] > 0
+    # one period: its speed is the last period's
+    assert h["speed_per_period_bl_per_s"] == [pytest.approx(h["mean_speed_bl_per_s"], rel=1e-9)]
     # paper Fig. 23: dorsal, anal and caudal fins give thrust (negative C_f) on average
     for fin in ("dorsal", "anal", "caudal"):
         assert h[f"Cf_x_{fin}"] < 0

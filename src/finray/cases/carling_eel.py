@@ -9,6 +9,8 @@ the headline numbers and the plots of paper Figs. 10-11:
 * ``wave_speed`` (m/s): the backward wave speed ``l / T`` of the midline law (wavelength l);
 * ``speed_ratio`` = mean_speed / wave_speed, against Carling, Williams & Bowtell (1998):
   a final mean speed of 0.77 times the wave speed (``cases.md``, case 2);
+* ``speed_ratio_per_period``: the same ratio over each period of the run, from the first
+  (how far the eel is from its final speed);
 * ``force_ratio``: the oscillation (standard deviation over the last period) of the
   centre-of-mass acceleration along x over that along y, which is the net forward over the
   net lateral force oscillation (Carling et al. report about 2).
@@ -22,8 +24,8 @@ import numpy as np
 
 from finray.cases import Case, register
 from finray.errors import CaseError
-from finray.report import (last_period, power_headline, read_run_folder, summary, vorticity_animation,
-                            write_summary)
+from finray.report import (last_period, power_headline, read_run_folder, speed_per_period, summary,
+                            vorticity_animation, write_summary)
 
 __all__ = ["report", "CARLING_SPEED_RATIO"]
 
@@ -59,6 +61,7 @@ def report(out_dir: Path) -> dict:
     ax_, ay_ = np.gradient(ucx, t), np.gradient(ucy, t)
     headline = {
         "mean_speed": mean_speed, "wave_speed": wave_speed, "speed_ratio": mean_speed / wave_speed,
+        "speed_ratio_per_period": [-v / wave_speed for v in speed_per_period(t, cx, T)],
         "reference_speed_ratio": CARLING_SPEED_RATIO,
         "mean_lateral_speed": float(ucy[last].mean()),
         "force_ratio": float(np.std(ax_[last]) / max(np.std(ay_[last]), 1e-300)),

@@ -12,6 +12,8 @@ Headline numbers (``summary.json``), over the last period:
 * ``power_in`` (W, eq. 34: each fin's pressure moment about its base axis times its mean ray
   angular velocity), ``power_out`` (W, eq. 32: the fins' x force, eq. 33, times the mean
   speed) and ``efficiency`` (eq. 31); the paper: 1.79 mW, 0.8 mW, 45.44%;
+* ``speed_per_period_bl_per_s``: the same forward speed over each period of the run, from the
+  first (how the fish accelerates or slows);
 * ``distance_body_lengths`` (the paper: about 8 BL in 30 periods) and the force coefficients
   ``Cf_x_<body>`` = F_x / (1/2 rho u_x^2 A) (eq. 30), A the largest cross-section of the body
   (pi b c of the ellipsoid), the sign as in paper Fig. 23 (negative: thrust, towards -x), from
@@ -32,8 +34,8 @@ from finray.cases import Case, flat_parameters, register
 from finray.cases.vacuum import check_positive
 from finray.errors import CaseError
 from finray.power import momentum_exchange_force
-from finray.report import (last_period, power_headline, read_run_folder, summary, vorticity_animation,
-                            write_summary)
+from finray.report import (last_period, power_headline, read_run_folder, speed_per_period, summary,
+                            vorticity_animation, write_summary)
 from finray.setup import CoupledSetup
 
 __all__ = ["build", "report", "PAPER_BL_PER_S", "LIVE_FISH_BL_PER_S", "PAPER_POWER_IN", "PAPER_POWER_OUT",
@@ -99,7 +101,8 @@ def report(out_dir: Path) -> dict:
     q = 0.5 * rho * u * u * A
     headline = {"mean_speed_bl_per_s": u / L, "mean_speed": u, "paper_bl_per_s": PAPER_BL_PER_S,
                 "live_fish_bl_per_s": LIVE_FISH_BL_PER_S,
-                "distance_body_lengths": float(-(cx[-1] - cx[0]) / L), "periods_done": float((t[-1] - t[0]) / T)}
+                "distance_body_lengths": float(-(cx[-1] - cx[0]) / L), "periods_done": float((t[-1] - t[0]) / T),
+                "speed_per_period_bl_per_s": [-v / L for v in speed_per_period(t, cx, T)]}
     headline.update(power_headline(tab, last))
     headline.update({"paper_power_in": PAPER_POWER_IN, "paper_power_out": PAPER_POWER_OUT,
                      "paper_efficiency": PAPER_EFFICIENCY})
