@@ -269,6 +269,23 @@ class _Progress:
         self.marks: deque = deque(maxlen=self.RATE_WINDOW + 1)  # (wall, step) of recent updates
         self.shown = False
         self.swims = bool(setup.model.free_base_dofs)
+        self.width = 0  # the longest line written (a shorter one is padded to cover it)
+
+    def _write(self, line: str) -> None:
+        self.stream.write("\r" + line.ljust(self.width))
+        self.stream.flush()
+        self.width = max(self.width, len(line))
+        self.shown = True
+
+    def start(self, step: int, t: float) -> None:
+        """The line shown until the first chunk is done: on a fine grid, planning the bodies'
+        windows and compiling the step take minutes before any step is counted."""
+        if not self.enabled:
+            return
+        s = self.setup
+        frac = step / s.n_steps
+        self._write(f"  {s.name} t = {t:.3f} / {s.t_end:.3f} [{'.' * 20}] {100 * frac:5.1f}%  preparing: planning "
+                    f"the bodies' windows and compiling the step (the first chunk includes it)")
 
     def speed(self, t, pos) -> float:
         """Mean speed of the reference body over the last period (or the last chunk)."""
@@ -307,10 +324,8 @@ class _Progress:
         width = 20
         fill = int(round(width * frac))
         speed = "" if u is None else f"U = {u / s.body_length:.3f} L/s " if s.body_length else f"U = {u:.3g} "
-        self.stream.write(f"\r  {s.name} t = {t:.3f} / {s.t_end:.3f} [{'#' * fill}{'.' * (width - fill)}] "
-                          f"{100 * frac:5.1f}%  {rate:7.1f} steps/s  ETA {_clock(eta)}  {speed}")
-        self.stream.flush()
-        self.shown = True
+        self._write(f"  {s.name} t = {t:.3f} / {s.t_end:.3f} [{'#' * fill}{'.' * (width - fill)}] "
+                    f"{100 * frac:5.1f}%  {rate:7.1f} steps/s  ETA {_clock(eta)}  {speed}")
 
     def close(self) -> None:
         if self.shown:
@@ -524,6 +539,7 @@ class _Run:
         self.write_meta("running")
         try:
             if self.step < s.n_steps:
+                self.progress.start(self.step, self.t)
                 with _stop_on_signals(self.flag, self.verbose):
                     coupling.simulate_coupled(s.model, s.shapes, s.grid, s.flow, s.state, s.dt, s.n_steps - self.step,
                                               chunk=s.chunk, config=s.config, callback=self.after_chunk, start=cs,

@@ -360,8 +360,12 @@ def test_progress_rate_leaves_out_the_first_chunk_which_includes_the_compilation
         t = np.linspace(step - 99, step, 100) * 0.01
         return SimpleNamespace(state=SimpleNamespace(t=t, position=np.stack([0.5 * t, 0 * t], -1)))
 
+    p.start(0, 0.0)  # before the first chunk: planning and compiling
+    first = stream.getvalue().split("\r")[-1]
+    assert "tiny t = 0.000 / 10.000" in first and "preparing" in first
     p.update(100, info(100))
     assert "ETA --:--" in stream.getvalue().split("\r")[-1]  # only the compiling chunk so far
+    assert len(stream.getvalue().split("\r")[-1]) >= len(first)  # the shorter line covers the first
     p.update(200, info(200))
     line = stream.getvalue().split("\r")[-1]
     assert "100.0 steps/s" in line and "ETA 00:08" in line and "U = 0.500 L/s" in line
