@@ -231,8 +231,10 @@ def _band_counts(shape, rots, offs, times, c, n: int, h: float, width: float):
             g = g + jnp.pad(diff, [(1, 1) if b == a else (0, 0) for b in range(d)])
         return jnp.sum((chi > 0) & (g > 0))
 
-    f = jax.vmap(jax.vmap(jax.vmap(count, (None, None, 0)), (None, 0, None)), (0, None, None))
-    return f(rots, offs, times)
+    # the orientations one after another (lax.map), the offsets and phases of each together: a
+    # batch of all the samples would hold 72 windows of n^d points at once in 3D
+    per_rotation = jax.vmap(jax.vmap(count, (None, None, 0)), (None, 0, None))
+    return jax.lax.map(lambda R: per_rotation(R, offs, times), rots)
 
 
 def place(grid: Grid, plan: WindowPlan, poses, outer: bool = False) -> Placement:
