@@ -160,7 +160,7 @@ def _cmd_new(args) -> int:
 def _cmd_resume(args) -> int:
     from finray.cases import resume_run
 
-    data = resume_run(Path(args.dir), progress=not args.quiet)
+    data = resume_run(Path(args.dir), progress=not args.quiet, periods=args.periods)
     print(json.dumps(data["headline"], indent=2))
     return 0
 
@@ -229,6 +229,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=_cmd_run)
     rs = sub.add_parser("resume", help="continue an interrupted run from its last checkpoint, then report")
     rs.add_argument("dir", help="the run folder")
+    rs.add_argument("--periods", type=float, metavar="N",
+                    help="run to N periods in all, also a finished run (it continues from its final checkpoint)")
     rs.add_argument("--quiet", action="store_true", help="no progress output")
     rs.set_defaults(func=_cmd_resume)
     pl = sub.add_parser("plot", help="re-make summary.json and the plots of a finished or running run folder")

@@ -671,11 +671,15 @@ def run_setup(setup: CoupledSetup, out_dir: Path, *, progress: bool = True, chec
         return run.drive(initial_coupled_state(setup))
 
 
-def _check_same_run(meta: dict, setup: CoupledSetup, out: Path) -> None:
+def _check_same_run(meta: dict, setup: CoupledSetup, out: Path, extend: bool = False) -> None:
+    """The set-up must be the run's (``extend``: the same but for more steps)."""
     diffs = []
     if not math.isclose(float(meta["dt"]), setup.dt, rel_tol=1e-12):
         diffs.append(f"dt {meta['dt']!r} vs {setup.dt!r}")
-    if int(meta["n_steps"]) != setup.n_steps:
+    if extend and setup.n_steps < int(meta["n_steps"]):
+        raise CheckpointError(f"{out} runs {meta['n_steps']} steps; a run is extended, not shortened "
+                              f"(the longer set-up has {setup.n_steps})")
+    if int(meta["n_steps"]) != setup.n_steps and not extend:
         diffs.append(f"n_steps {meta['n_steps']} vs {setup.n_steps}")
     if int(meta.get("chunk", setup.chunk)) != setup.chunk:
         diffs.append(f"chunk {meta['chunk']} vs {setup.chunk}")
@@ -686,15 +690,23 @@ def _check_same_run(meta: dict, setup: CoupledSetup, out: Path) -> None:
 
 
 def resume_setup(setup: CoupledSetup, out_dir: Path, *, progress: bool = True, columns: Sequence | None = None,
-                 on_chunk: Callable[[ChunkProgress], bool] | None = None) -> RunResult:
+                 on_chunk: Callable[[ChunkProgress], bool] | None = None, extend: dict | None = None) -> RunResult:
     """Continue the run in ``out_dir`` from its last checkpoint (the set-up rebuilt as it was).
 
     Rows of ``timeseries.csv`` (and ``timeseries.h5``) and snapshots written after the
     checkpoint are dropped first. Without a checkpoint the run starts again from the beginning.
+
+    ``extend``: ``setup`` is the run's set-up made longer (more steps, the rest the same), and
+    this dict's entries replace those of ``run.json`` (the case's parameters). A finished run
+    goes on from its final checkpoint; since nothing in a step depends on the number of steps,
+    the longer run's time series is the one a run of that length from the start writes.
     """
     out = Path(out_dir)
     meta = read_run(out)
-    _check_same_run(meta, setup, out)
+    _check_same_run(meta, setup, out, extend=extend is not None)
+    if extend is not None:
+        history = list(meta.get("extended") or []) + [{"from_steps": int(meta["n_steps"]), "to_steps": setup.n_steps}]
+        meta.update(extend, n_steps=setup.n_steps, t_end=setup.t_end, extended=history)
     opts = meta["options"]
     if not (out / CHECKPOINT).exists():
         if progress:

@@ -71,6 +71,27 @@ def test_run_a_copied_case_file_then_sweep_then_resume(tmp_path, capsys):
     # resume of a finished run rebuilds from case.toml and re-reports
     assert main(["resume", str(out), "--quiet"]) == 0
     assert json.loads(capsys.readouterr().out)["steps"] == 5
+    # --periods extends it from its final checkpoint: case.toml and run.json say so, and the time
+    # series is the one a run of that length from the start writes
+    rows = (out / "timeseries.csv").read_text().splitlines()
+    assert main(["resume", str(out), "--quiet", "--periods", "0.02"]) == 0
+    assert json.loads(capsys.readouterr().out)["steps"] == 10
+    longer = (out / "case.toml").read_text()
+    assert load_case(out / "case.toml").time.periods == 0.02 and "finray resume DIR --periods 0.02" in longer
+    assert "resolved from three.toml" in longer  # the header kept
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["n_steps"] == 10 and meta["extended"] == [{"from_steps": 5, "to_steps": 10}]
+    extended = (out / "timeseries.csv").read_text().splitlines()
+    assert extended[:6] == rows and len(extended) == 11
+    direct = tmp_path / "direct"
+    tiny10 = [a.replace("time.periods=0.01", "time.periods=0.02") for a in TINY]
+    assert main(["run", str(path), "--quiet", "--out", str(direct), *tiny10]) == 0
+    capsys.readouterr()
+    assert (direct / "timeseries.csv").read_text().splitlines() == extended
+    # a run is not shortened
+    assert main(["resume", str(out), "--quiet", "--periods", "0.01"]) == 2
+    assert "extended, not shortened" in capsys.readouterr().err
+    assert load_case(out / "case.toml").time.periods == 0.02  # left as it was
 
     sweep = tmp_path / "sweep"
     assert main(["run", str(path), "--quiet", "--out", str(sweep), *TINY,

@@ -154,6 +154,29 @@ def test_resume_into_a_folder_with_other_columns_names_what_differs(tmp_path):
     assert path.read_text() == "".join(lines)
 
 
+def test_a_finished_run_extended_to_more_periods_equals_the_longer_run(reference, tmp_path):
+    """A shipped case run by name for 0.4 periods, then ``resume_run(..., periods=0.8)``: the
+    same time series and final state as the uninterrupted 0.8-period run, to round-off."""
+    from finray.cases import resume_run
+
+    setup = get_case("three-link").build(True, dict(TINY, periods=0.4))
+    out = tmp_path / "run"
+    res = runner.run_setup(setup, out, progress=False, checkpoint_every=2, snapshots=2, metadata=_meta(setup))
+    assert res.status == "complete" and res.step == N // 2
+    resume_run(out, progress=False, periods=0.8)
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "complete" and meta["n_steps"] == N and meta["params"]["periods"] == 0.8
+    cols, tab = _table(out)
+    ref_cols, ref = _table(reference)
+    assert cols == ref_cols and tab.shape == ref.shape
+    assert float(np.max(np.abs(tab - ref))) <= 1e-9
+    state, _ = _final_state(out, _setup())
+    ref_state, _ = _final_state(reference, _setup())
+    assert max(float(np.max(np.abs(x - y))) for x, y in zip(state, ref_state)) <= 1e-6
+    with pytest.raises(FinrayError, match="positive number of periods"):
+        resume_run(out, progress=False, periods=-1.0)
+
+
 def test_a_folder_being_written_is_not_resumed_twice(reference):
     from finray.errors import FinrayError
 

@@ -17,7 +17,8 @@ from finray.casefile.build import build_setup
 from finray.casefile.load import dump_case, load_case
 from finray.casefile.schema import CaseSpec
 
-__all__ = ["CASE_FILE", "run_case_file", "write_case_file", "report_case_run", "reporter_for", "setup_of_run", "run_options"]
+__all__ = ["CASE_FILE", "run_case_file", "write_case_file", "report_case_run", "reporter_for", "setup_of_run", "run_options",
+           "extend_case_file"]
 
 #: the resolved case file in a run folder
 CASE_FILE = "case.toml"
@@ -82,6 +83,22 @@ def write_case_file(out_dir: Path, spec, origin: str, quick: bool, overrides: Ma
     out.mkdir(parents=True, exist_ok=True)
     (out / CASE_FILE).write_text(dump_case(spec, header), encoding="utf-8")
     return out / CASE_FILE
+
+
+def extend_case_file(path: Path, periods: float) -> str:
+    """The text of the case file ``path`` with ``time.periods = periods`` and its header kept,
+    one line added (``finray resume DIR --periods N``). Nothing is written here: the caller
+    writes it once the longer run is known to fit the folder's checkpoint."""
+    path = Path(path)
+    text = path.read_text(encoding="utf-8")
+    spec = load_case(path, {"time.periods": float(periods)}, label=f"case file {path}")
+    header = []
+    for line in text.splitlines():  # the leading comment lines (write_case_file's header)
+        if not line.startswith("#"):
+            break
+        header.append(line[2:] if line.startswith("# ") else line[1:])
+    header.append(f"extended to {float(periods):g} periods by: finray resume DIR --periods {float(periods):g}")
+    return dump_case(spec, "\n".join(header))
 
 
 def setup_of_run(out_dir: Path, meta: dict):

@@ -19,6 +19,7 @@ sweep folder as on a single run.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -305,20 +306,65 @@ def _sweep_case(out_dir: Path) -> tuple[Case, dict] | None:
     return case, rec
 
 
-def resume_run(out_dir: Path, progress: bool = True) -> dict:
+def resume_run(out_dir: Path, progress: bool = True, periods: float | None = None) -> dict:
     """Continue an interrupted run of a case from its last checkpoint, then report.
 
-    On a sweep folder: finished runs are kept, interrupted ones resumed, missing ones run."""
+    On a sweep folder: finished runs are kept, interrupted ones resumed, missing ones run.
+    ``periods``: run to that many periods in all, also when the run has finished (its
+    ``case.toml`` and ``run.json`` then say so, so that a later resume rebuilds the longer run)."""
     from finray import runner
 
-    sw = _sweep_case(Path(out_dir))
+    out = Path(out_dir)
+    sw = _sweep_case(out)
     if sw is not None:
+        if periods is not None:
+            raise CaseError(f"{out} is a sweep: extend each of its runs with finray resume {out}/KEY=VALUE --periods N")
         case, rec = sw
-        return case._run_sweep(Path(out_dir), bool(rec.get("quick")), rec.get("overrides") or {}, progress, {},
+        return case._run_sweep(out, bool(rec.get("quick")), rec.get("overrides") or {}, progress, {},
                                resume=True)
-    case, params = case_of_run(runner.read_run(out_dir), out_dir)
-    runner.resume_setup(case.builder(params), Path(out_dir), progress=progress)
-    return case.report(Path(out_dir))
+    meta = runner.read_run(out)
+    case, params = case_of_run(meta, out)
+    if periods is None:
+        runner.resume_setup(case.builder(params), out, progress=progress)
+        return case.report(out)
+    text, extend = _extended(case, meta, params, out, periods)
+    setup = _longer_setup(case, meta, params, out, text, periods)
+    if setup.n_steps < int(meta["n_steps"]):
+        raise CaseError(f"{out} runs {meta['n_steps']} steps; a run is extended, not shortened "
+                        f"({periods:g} periods are {setup.n_steps} steps)")
+    if text is not None:  # once the longer set-up is known to be valid
+        from finray.io.output import atomic_write_text
+
+        atomic_write_text(out / meta.get("case_file", "case.toml"), text)
+    runner.resume_setup(setup, out, progress=progress, extend=extend)
+    return case.report(out)
+
+
+def _extended(case: Case, meta: dict, params: dict, out: Path, periods: float):
+    """The folder's ``case.toml`` text for ``periods`` (None without one) and the ``run.json``
+    entries of the longer run."""
+    from finray.casefile.run import CASE_FILE, extend_case_file
+
+    if not (isinstance(periods, (int, float)) and math.isfinite(periods) and periods > 0):
+        raise CaseError(f"--periods must be a positive number of periods, got {periods!r}")
+    if not meta.get("period"):
+        raise CaseError(f"{out} has no period (run.json): it cannot be extended by periods")
+    path = out / meta.get("case_file", CASE_FILE)
+    text = extend_case_file(path, periods) if path.is_file() else None
+    if "case_file" in meta:
+        return text, {}
+    if "periods" not in case.defaults:
+        raise CaseError(f"case {case.name!r} has no 'periods' parameter: its runs cannot be extended by periods")
+    return text, {"params": {**(meta.get("params") or {}), "periods": float(periods)}}
+
+
+def _longer_setup(case: Case, meta: dict, params: dict, out: Path, text: str | None, periods: float):
+    if "case_file" in meta:
+        from finray.casefile import load_case
+        from finray.casefile.build import build_setup
+
+        return build_setup(load_case(text, label=f"case file {out / meta['case_file']}"))
+    return case.builder({**params, "periods": float(periods)})
 
 
 def report_run(out_dir: Path) -> dict:
