@@ -352,6 +352,8 @@ def _extended(case: Case, meta: dict, params: dict, out: Path, periods: float):
     path = out / meta.get("case_file", CASE_FILE)
     text = extend_case_file(path, periods) if path.is_file() else None
     if "case_file" in meta:
+        if text is None:
+            raise CaseError(f"{path} is missing: the run cannot be rebuilt to extend it")
         return text, {}
     if "periods" not in case.defaults:
         raise CaseError(f"case {case.name!r} has no 'periods' parameter: its runs cannot be extended by periods")
