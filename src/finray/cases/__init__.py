@@ -327,22 +327,20 @@ def resume_run(out_dir: Path, progress: bool = True, periods: float | None = Non
     if periods is None:
         runner.resume_setup(case.builder(params), out, progress=progress)
         return case.report(out)
-    text, extend = _extended(case, meta, params, out, periods)
+    path, text, extend = _extended(case, meta, params, out, periods)
     setup = _longer_setup(case, meta, params, out, text, periods)
-    if setup.n_steps < int(meta["n_steps"]):
-        raise CaseError(f"{out} runs {meta['n_steps']} steps; a run is extended, not shortened "
-                        f"({periods:g} periods are {setup.n_steps} steps)")
-    if text is not None:  # once the longer set-up is known to be valid
+    runner._check_same_run(meta, setup, out, extend=True)  # before case.toml is rewritten
+    if text is not None:
         from finray.io.output import atomic_write_text
 
-        atomic_write_text(out / meta.get("case_file", "case.toml"), text)
+        atomic_write_text(path, text)
     runner.resume_setup(setup, out, progress=progress, extend=extend)
     return case.report(out)
 
 
 def _extended(case: Case, meta: dict, params: dict, out: Path, periods: float):
-    """The folder's ``case.toml`` text for ``periods`` (None without one) and the ``run.json``
-    entries of the longer run."""
+    """The folder's ``case.toml``, its text for ``periods`` (None without the file) and the
+    ``run.json`` entries of the longer run."""
     from finray.casefile.run import CASE_FILE, extend_case_file
 
     if not (isinstance(periods, (int, float)) and math.isfinite(periods) and periods > 0):
@@ -354,10 +352,10 @@ def _extended(case: Case, meta: dict, params: dict, out: Path, periods: float):
     if "case_file" in meta:
         if text is None:
             raise CaseError(f"{path} is missing: the run cannot be rebuilt to extend it")
-        return text, {}
+        return path, text, {}
     if "periods" not in case.defaults:
         raise CaseError(f"case {case.name!r} has no 'periods' parameter: its runs cannot be extended by periods")
-    return text, {"params": {**(meta.get("params") or {}), "periods": float(periods)}}
+    return path, text, {"params": {**(meta.get("params") or {}), "periods": float(periods)}}
 
 
 def _longer_setup(case: Case, meta: dict, params: dict, out: Path, text: str | None, periods: float):
