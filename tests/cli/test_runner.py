@@ -440,3 +440,18 @@ def test_the_three_link_report_picks_up_to_five_snapshots_of_the_last_period(tmp
     got = [t for t, _ in last_period_snapshots(snaps, 4 * T, most=5)]
     assert got[0] == 0.5 and got[-1] == 6.0 and len(got) == 5  # evenly picked among 11
     assert last_period_snapshots([], T) == []
+
+
+@pytest.mark.parametrize("meta,message", [
+    ({"case_file": "case.toml", "name": "x", "period": 1.0, "n_steps": 5}, "case.toml is missing"),
+    ({"case": "three-link", "quick": True, "params": {}, "n_steps": 5}, "has no period"),
+    ({"case": "sphere-re100", "quick": True, "params": {}, "n_steps": 5, "period": 1.0}, "cannot be resumed"),
+])
+def test_resume_periods_refuses_runs_it_cannot_extend(tmp_path, meta, message):
+    """Folders ``finray resume --periods`` cannot rebuild longer: one-line errors, nothing run."""
+    from finray.cases import resume_run
+
+    (tmp_path / "run.json").write_text(json.dumps(meta))
+    with pytest.raises(FinrayError, match=message):
+        resume_run(tmp_path, progress=False, periods=2.0)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.json"]
