@@ -1,0 +1,143 @@
+"""Drag of the pufferfish towed with its fins held flat: the drag side of the self-propelled case.
+
+A self-propelled fish swims where the fins' thrust equals the drag. This benchmark measures
+the drag alone: the shipped ``pufferfish`` case (paper case 4) with every base degree of
+freedom fixed, the fins' ray amplitudes set to zero (each fin flat in its rest plane), in a
+uniform stream ``U`` entering at the head (``x`` low face) of a 2 L x 1.2 L x 1.2 L domain,
+the body's centre 0.07 m behind the inflow face, fins ``--fin-cells`` cells thick (the shipped
+case's rule), ``dt`` at a Courant number of 0.3 on ``U``. The force on each body is averaged
+over the second half of a run of ``--transits`` body lengths ``L / U``; it is given on both
+routes of ``docs/power.md``: the surface stress (pressure + viscous) and the momentum
+exchange (the force the coupled dynamics feels, which sets the self-propelled speed).
+
+References printed beside the totals:
+
+* the drag the paper's swimmer overcomes at its 1.71 BL/s: in steady swimming the fins' mean
+  thrust equals the drag, and the paper gives the fins' output power ``P_out = F_prop u_x``
+  = 0.8 mW at ``u_x`` = 1.71 L/s (eqs. 32-33), so ``F_prop = P_out / u_x`` = 4.25 mN;
+* a laminar skin-friction estimate, Blasius' mean friction coefficient of a flat plate
+  ``1.328 / sqrt(Re_l)`` (Schlichting, Boundary-Layer Theory, ch. 7) on each wetted surface: the
+  ellipsoid's area (Thomsen's approximation, p = 1.6) with ``l`` its length, and both sides of
+  each fin (the fan area ``1/2 int c(theta)^2 dtheta`` of its rays) with ``l`` its mean chord.
+  It leaves out pressure (form) drag and the thickness of the fins' edges, so it is a low
+  estimate of the whole drag.
+
+Run: ``python benchmarks/pufferfish_drag.py [--h 0.0025] [--bl-per-s 1.71,0.26] [--transits 5]``
+(h = 2.5 mm, one speed: about 3 min on 2 CPU cores; h = 1.25 mm about eight times that).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from finray.casefile import load_case, load_setup, shipped_case_text
+from finray.power import momentum_exchange_force
+from finray.report import read_run_folder
+from finray.runner import run_setup
+
+PAPER_BL_PER_S = 1.71  # paper section 3.4
+PAPER_POWER_OUT = 0.8e-3  # W, eq. 32
+BODIES = ("body", "dorsal", "anal", "caudal")
+
+
+def towed_overrides(speed: float, h: float, fin_cells: float, transits: float, length: float) -> dict:
+    """Case-file overrides of the shipped pufferfish that tow it at ``speed`` with flat fins."""
+    dt = 0.3 * h / speed
+    ov = {"domain.h": h, "domain.size": [2 * length, 0.13, 0.13], "domain.reference_at": [0.07, 0.065, 0.065],
+          "domain.follow": [False, False, False],
+          "domain.boundaries": {"x": [{"kind": "inflow", "velocity": [speed, 0.0, 0.0]}, "outflow"],
+                                "y": "slip", "z": "slip"},
+          "base": {k: "fixed" for k in ("x", "y", "z", "rx", "ry", "rz")},
+          "time": {"duration": transits * length / speed, "dt": dt, "chunk": 50}, "output.snapshots": 0}
+    for i in (1, 2, 3):
+        ov[f"bodies[{i}].shape.amplitude"] = {"type": "polynomial", "coeffs": [0.0]}
+        ov[f"bodies[{i}].shape.thickness"] = fin_cells * h
+    return ov
+
+
+def _thomsen_area(a: float, b: float, c: float, p: float = 1.6) -> float:
+    return 4 * math.pi * (((a * b) ** p + (a * c) ** p + (b * c) ** p) / 3) ** (1 / p)
+
+
+def friction_estimate(spec, speed: float, nu: float, rho: float) -> tuple[float, dict]:
+    """Laminar flat-plate friction drag (N) of the body and fins, and the wetted areas (m^2)."""
+    q = 0.5 * rho * speed ** 2
+    body = spec.bodies[0].shape
+    areas, total = {}, 0.0
+    A = _thomsen_area(body.a, body.b, body.c)
+    areas["body"] = A
+    total += 1.328 / math.sqrt(speed * 2 * body.a / nu) * q * A
+    for b in spec.bodies[1:]:
+        s = b.shape
+        th = np.linspace(s.theta_chord[0], s.theta_chord[-1], 401)
+        c = np.interp(th, s.theta_chord, s.chord)
+        A = 2 * 0.5 * float(np.trapezoid(c ** 2, th))  # both sides of the fan
+        areas[b.name] = A
+        total += 1.328 / math.sqrt(speed * float(np.mean(c)) / nu) * q * A
+    return total, areas
+
+
+def mean_forces(out: Path) -> dict:
+    """Mean x force per body over the run's second half: (surface stress, its viscous part, momentum)."""
+    tab = read_run_folder(out).table
+    t = tab["t"]
+    m = t > 0.5 * t[-1]
+    res = {}
+    for b in BODIES:
+        fs = tab[f"Fp_x_{b}"] + tab[f"Fv_x_{b}"]
+        res[b] = (float(fs[m].mean()), float(tab[f"Fv_x_{b}"][m].mean()),
+                  float(momentum_exchange_force(tab, b, "x")[m].mean()))
+    return res
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--h", type=float, default=0.0025, help="grid spacing (m); the shipped case: 0.0025")
+    p.add_argument("--bl-per-s", default=f"{PAPER_BL_PER_S}", help="towing speeds in body lengths per second")
+    p.add_argument("--fin-cells", type=float, default=2.0, help="fin thickness in cells (shipped: 2)")
+    p.add_argument("--transits", type=float, default=5.0, help="run length in body lengths L/U")
+    p.add_argument("--keep", default=None, help="folder to keep the run folders in")
+    a = p.parse_args(argv)
+    text = shipped_case_text("pufferfish")
+    spec = load_case(text)
+    L, rho, nu = spec.length, spec.fluid.density, spec.fluid.kinematic_viscosity
+    print(f"pufferfish towed with flat fins, h = {a.h * 1e3:g} mm, fins {a.fin_cells:g} cells "
+          f"({a.fin_cells * a.h * 1e3:g} mm) thick; jax {jax.__version__}, {jax.devices()[0].device_kind}, "
+          f"{platform.machine()}, {os.cpu_count()} cores")
+    f_paper = PAPER_POWER_OUT / (PAPER_BL_PER_S * L)
+    for bl in [float(x) for x in a.bl_per_s.split(",")]:
+        U = bl * L
+        ov = towed_overrides(U, a.h, a.fin_cells, a.transits, L)
+        setup = load_setup(text, ov, label="pufferfish, towed")
+        t0 = time.perf_counter()
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(a.keep) / f"towed_{bl:g}" if a.keep else Path(tmp) / "run"
+            run_setup(setup, out, progress=False, checkpoint_every=1000, checkpoint_seconds=1e9)
+            f = mean_forces(out)
+        wall = time.perf_counter() - t0
+        fric, _ = friction_estimate(spec, U, nu, rho)
+        q = 0.5 * rho * U ** 2 * math.pi * spec.bodies[0].shape.b * spec.bodies[0].shape.c
+        print(f"\nU = {bl:g} BL/s = {U * 1e3:.1f} mm/s (Re = U L / nu = {U * L / nu:.0f}), {wall:.0f} s wall")
+        print("  mean x force (mN; + drag): surface stress (viscous part) / momentum exchange")
+        for b, (fs, fv, fm) in f.items():
+            print(f"    {b:7s} {fs * 1e3:+8.3f} ({fv * 1e3:+7.3f}) / {fm * 1e3:+8.3f}")
+        ts, tm = sum(x[0] for x in f.values()), sum(x[2] for x in f.values())
+        print(f"    total   {ts * 1e3:+8.3f}           / {tm * 1e3:+8.3f}   "
+              f"(C_d on the largest cross-section {ts / q:.3f} / {tm / q:.3f})")
+        print(f"  laminar skin-friction estimate (Blasius, wetted areas): {fric * 1e3:.3f} mN")
+        if abs(bl - PAPER_BL_PER_S) < 1e-9:
+            print(f"  the paper's swimmer at this speed overcomes F_prop = P_out / u_x = {f_paper * 1e3:.2f} mN "
+                  f"(eqs. 32-33): the momentum-route drag here is {tm / f_paper:.1f} times that")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,89 @@
+"""Through-flow of a thin penalised plate: how much a body a few cells thick leaks.
+
+A flat plate of chord ``c`` and thickness ``k h`` (``k`` cells) is held fixed across a uniform
+stream ``U`` (2D, Re = U c / nu = 100, c / h = 20, a 12 c x 8 c channel with slip walls, the plate
+4 c behind the inflow), from rest to t = 8 c / U, float32. Its mask is the smoothed Heaviside of
+the rounded box's signed distance, and the step penalises each stage and then projects
+(``docs/fluid.md``, "One step"), so that the velocity the projection leaves inside the plate is
+``u_s - grad(phi)``: with a pressure jump ``dp`` across a plate ``t`` thick, about
+``dt dp / (rho t)`` per step. The benchmark prints the mean normal velocity on the x faces
+nearest the plate's mid-plane (over the span, two cells in from each edge) as a fraction of
+``U``, its ratio to ``U dt / t`` (a constant if the through-flow is that splitting error), and the
+mean drag coefficient by surface stress and by momentum exchange (time mean over the last 40%).
+An impermeable plate has no through-flow; the exact scheme with ``dt -> 0`` has none either.
+
+Run: ``python benchmarks/thin_plate.py [--cells 2,3,4,6] [--cfl 0.3,0.15]`` (about 15 s a run
+on 2 CPU cores, with compilation).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from finray.fluid import flow, immersed
+from finray.fluid.grid import Grid, inflow
+
+
+def plate_sdf(g: Grid, centre, half_thickness: float, half_chord: float):
+    """Signed distance of a box across the stream (normal along x), at the cell centres."""
+    X, Y = g.cell_centers()
+    qx, qy = jnp.abs(X - centre[0]) - half_thickness, jnp.abs(Y - centre[1]) - half_chord
+    outside = jnp.sqrt(jnp.maximum(qx, 0.0) ** 2 + jnp.maximum(qy, 0.0) ** 2)
+    return outside + jnp.minimum(jnp.maximum(qx, qy), 0.0)
+
+
+def run(cells: float, cfl: float = 0.3, res: int = 20, offset: float = 0.0, t_end: float = 8.0,
+        re: float = 100.0) -> dict:
+    """One plate ``cells`` cells thick, its centre ``offset`` cells off a face along x."""
+    c, h, U = 1.0, 1.0 / res, 1.0
+    lx, ly = 12.0, 8.0
+    g = Grid((int(lx * res), int(ly * res)), h, [(inflow((U, 0.0)), "outflow"), ("slip", "slip")],
+             dtype=jnp.float32)
+    centre = (4.0 + offset * h, 0.5 * ly)
+    chi = immersed.mask_from_sdf(plate_sdf(g, centre, 0.5 * cells * h, 0.5 * c), h)
+    bodies = immersed.make_bodies(g, [chi], [g.zeros_velocity()], [centre])
+    st = flow.initial_state(g, (jnp.full(g.face_shape(0), U), jnp.zeros(g.face_shape(1))))
+    st, hist = flow.simulate(st, g, flow.params(g, U * c / re), t_end=t_end, cfl=cfl, chunk=200,
+                             bodies=bodies)
+    Xf, Yf = g.face_centers(0)
+    xf, yf = np.asarray(Xf[:, 0]), np.asarray(Yf[0, :])
+    i = int(np.argmin(np.abs(xf - centre[0])))
+    span = np.abs(yf - centre[1]) < 0.5 * c - 2 * h
+    through = float(np.mean(np.asarray(st.u[0])[i, span])) / U
+    t = np.concatenate([np.asarray(k.t) for k in hist])
+    dts = np.diff(np.concatenate([[0.0], t]))
+    q = 0.5 * U * U * c
+    fs = np.concatenate([np.asarray(k.forces.pressure + k.forces.viscous)[:, 0, 0] for k in hist]) / q
+    fm = np.concatenate([np.asarray(k.forces.penalty)[:, 0, 0] for k in hist]) / q
+    m = t > 0.6 * t_end
+    dt = float(np.median(dts[m]))
+    return {"cells": cells, "cfl": cfl, "offset": offset, "through_flow": through, "dt": dt,
+            "ratio": through / (U * dt / (cells * h)), "cd_surface": float(fs[m].mean()),
+            "cd_momentum": float(fm[m].mean())}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--cells", default="2,3,4,6", help="plate thicknesses in cells")
+    p.add_argument("--cfl", default="0.3,0.15", help="Courant numbers (dt from the CFL limit)")
+    p.add_argument("--offsets", default="0,0.5", help="plate centre offsets from a face, in cells")
+    a = p.parse_args(argv)
+    print(f"thin plate across a stream, Re 100, c/h = 20; jax {jax.__version__}, {jax.devices()[0].device_kind}, "
+          f"{platform.machine()}, {os.cpu_count()} cores")
+    print("cells  CFL   offset  through-flow/U  ratio to U dt/t  Cd surface  Cd momentum")
+    for cfl in [float(x) for x in a.cfl.split(",")]:
+        for k in [float(x) for x in a.cells.split(",")]:
+            for off in [float(x) for x in a.offsets.split(",")]:
+                r = run(k, cfl, offset=off)
+                print(f"{k:5g}  {cfl:4g}  {off:6g}  {r['through_flow']:14.4f}  {r['ratio']:15.3f}  "
+                      f"{r['cd_surface']:10.3f}  {r['cd_momentum']:11.3f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
