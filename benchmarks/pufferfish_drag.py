@@ -107,6 +107,15 @@ def main(argv=None):
     p.add_argument("--transits", type=float, default=5.0, help="run length in body lengths L/U")
     p.add_argument("--keep", default=None, help="folder to keep the run folders in")
     a = p.parse_args(argv)
+    try:
+        speeds = [float(x) for x in a.bl_per_s.split(",")]
+    except ValueError:
+        p.error(f"--bl-per-s expects comma-separated numbers, got {a.bl_per_s!r}")
+    for name, v in (("--h", a.h), ("--transits", a.transits)) + tuple(("--bl-per-s", x) for x in speeds):
+        if not (math.isfinite(v) and v > 0):
+            p.error(f"{name} must be positive, got {v:g}")
+    if not a.fin_cells >= 2:
+        p.error(f"--fin-cells must be at least 2 (the thinnest fin the grid represents), got {a.fin_cells:g}")
     text = shipped_case_text("pufferfish")
     spec = load_case(text)
     L, rho, nu = spec.length, spec.fluid.density, spec.fluid.kinematic_viscosity
@@ -114,7 +123,7 @@ def main(argv=None):
           f"({a.fin_cells * a.h * 1e3:g} mm) thick; jax {jax.__version__}, {jax.devices()[0].device_kind}, "
           f"{platform.machine()}, {os.cpu_count()} cores")
     f_paper = PAPER_POWER_OUT / (PAPER_BL_PER_S * L)
-    for bl in [float(x) for x in a.bl_per_s.split(",")]:
+    for bl in speeds:
         U = bl * L
         ov = towed_overrides(U, a.h, a.fin_cells, a.transits, L)
         setup = load_setup(text, ov, label="pufferfish, towed")

@@ -74,12 +74,20 @@ def main(argv=None):
     p.add_argument("--cfl", default="0.3,0.15", help="Courant numbers (dt from the CFL limit)")
     p.add_argument("--offsets", default="0,0.5", help="plate centre offsets from a face, in cells")
     a = p.parse_args(argv)
+    try:
+        cfls, cells, offsets = ([float(x) for x in getattr(a, k).split(",")] for k in ("cfl", "cells", "offsets"))
+    except ValueError:
+        p.error("--cells, --cfl and --offsets expect comma-separated numbers")
+    if not all(0 < c <= 1 for c in cfls):
+        p.error(f"--cfl must lie in (0, 1], got {a.cfl}")
+    if not all(k >= 1 for k in cells):
+        p.error(f"--cells must be at least 1 (a plate thinner than a cell is not on the grid), got {a.cells}")
     print(f"thin plate across a stream, Re 100, c/h = 20; jax {jax.__version__}, {jax.devices()[0].device_kind}, "
           f"{platform.machine()}, {os.cpu_count()} cores")
     print("cells  CFL   offset  through-flow/U  ratio to U dt/t  Cd surface  Cd momentum")
-    for cfl in [float(x) for x in a.cfl.split(",")]:
-        for k in [float(x) for x in a.cells.split(",")]:
-            for off in [float(x) for x in a.offsets.split(",")]:
+    for cfl in cfls:
+        for k in cells:
+            for off in offsets:
                 r = run(k, cfl, offset=off)
                 print(f"{k:5g}  {cfl:4g}  {off:6g}  {r['through_flow']:14.4f}  {r['ratio']:15.3f}  "
                       f"{r['cd_surface']:10.3f}  {r['cd_momentum']:11.3f}", flush=True)

@@ -142,3 +142,24 @@ def test_coupled_step_benchmark_case_option_bad_input(args, says):
     assert r.returncode == 2
     assert says in r.stderr
     assert "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("script, args, says", [
+    ("pufferfish_drag.py", ["--h", "-0.001"], "--h must be positive, got -0.001"),
+    ("pufferfish_drag.py", ["--bl-per-s", "1.71,fast"], "--bl-per-s expects comma-separated numbers, got '1.71,fast'"),
+    ("pufferfish_drag.py", ["--bl-per-s", "0"], "--bl-per-s must be positive, got 0"),
+    ("pufferfish_drag.py", ["--fin-cells", "1.5"], "--fin-cells must be at least 2"),
+    ("thin_plate.py", ["--cfl", "1.5"], "--cfl must lie in (0, 1], got 1.5"),
+    ("thin_plate.py", ["--cells", "2,0.5"], "--cells must be at least 1"),
+    ("thin_plate.py", ["--offsets", "half"], "expect comma-separated numbers"),
+])
+def test_drag_and_plate_benchmarks_bad_input(script, args, says):
+    """``benchmarks/pufferfish_drag.py`` and ``benchmarks/thin_plate.py``: a bad number stops with one
+    line naming the option and the value, before anything is run."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / script
+    r = subprocess.run([sys.executable, str(path), *args], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert says in r.stderr
+    assert "Traceback" not in r.stderr
