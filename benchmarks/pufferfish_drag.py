@@ -10,6 +10,11 @@ over the second half of a run of ``--transits`` body lengths ``L / U``; it is gi
 routes of ``docs/power.md``: the surface stress (pressure + viscous) and the momentum
 exchange (the force the coupled dynamics feels, which sets the self-propelled speed).
 
+With ``--beat`` the fins beat as shipped instead (eqs. 27-29; ``dt`` at most the shipped T/500
+scaled with ``h``, the run rounded up to whole periods, means over the last half of them): the
+total is then the net force, drag minus thrust, at that towing speed. A free fish swimming
+steadily at that speed would feel none.
+
 References printed beside the totals:
 
 * the drag the paper's swimmer overcomes at its 1.71 BL/s: in steady swimming the fins' mean
@@ -22,8 +27,9 @@ References printed beside the totals:
   It leaves out pressure (form) drag and the thickness of the fins' edges, so it is a low
   estimate of the whole drag.
 
-Run: ``python benchmarks/pufferfish_drag.py [--h 0.0025] [--bl-per-s 1.71,0.26] [--transits 5]``
-(h = 2.5 mm, one speed: about 3 min on 2 CPU cores; h = 1.25 mm about eight times that).
+Run: ``python benchmarks/pufferfish_drag.py [--h 0.0025] [--bl-per-s 1.71,0.26] [--transits 5]
+[--beat]`` (h = 2.5 mm, one speed, flat fins: about 3 min on 2 CPU cores; h = 1.25 mm about seven
+times that; ``--beat`` takes more steps, each dearer).
 """
 
 from __future__ import annotations
@@ -46,20 +52,29 @@ from finray.runner import run_setup
 
 PAPER_BL_PER_S = 1.71  # paper section 3.4
 PAPER_POWER_OUT = 0.8e-3  # W, eq. 32
+SHIPPED_H = 0.0025  # m, the shipped case's grid spacing
 BODIES = ("body", "dorsal", "anal", "caudal")
 
 
-def towed_overrides(speed: float, h: float, fin_cells: float, transits: float, length: float) -> dict:
-    """Case-file overrides of the shipped pufferfish that tow it at ``speed`` with flat fins."""
+def towed_overrides(speed: float, h: float, fin_cells: float, transits: float, length: float,
+                    beat_period: float | None = None) -> dict:
+    """Case-file overrides of the shipped pufferfish that tow it at ``speed`` with flat fins, or with
+    the fins beating as shipped (``beat_period``: the gait period; the run then lasts whole periods
+    and ``dt`` is at most the shipped T/500 scaled with ``h``)."""
     dt = 0.3 * h / speed
+    duration = transits * length / speed
+    if beat_period is not None:
+        dt = min(dt, beat_period / 500 * h / SHIPPED_H)
+        duration = math.ceil(duration / beat_period) * beat_period
     ov = {"domain.h": h, "domain.size": [2 * length, 0.13, 0.13], "domain.reference_at": [0.07, 0.065, 0.065],
           "domain.follow": [False, False, False],
           "domain.boundaries": {"x": [{"kind": "inflow", "velocity": [speed, 0.0, 0.0]}, "outflow"],
                                 "y": "slip", "z": "slip"},
           "base": {k: "fixed" for k in ("x", "y", "z", "rx", "ry", "rz")},
-          "time": {"duration": transits * length / speed, "dt": dt, "chunk": 50}, "output.snapshots": 0}
+          "time": {"duration": duration, "dt": dt, "chunk": 50}, "output.snapshots": 0}
     for i in (1, 2, 3):
-        ov[f"bodies[{i}].shape.amplitude"] = {"type": "polynomial", "coeffs": [0.0]}
+        if beat_period is None:
+            ov[f"bodies[{i}].shape.amplitude"] = {"type": "polynomial", "coeffs": [0.0]}
         ov[f"bodies[{i}].shape.thickness"] = fin_cells * h
     return ov
 
@@ -86,11 +101,35 @@ def friction_estimate(spec, speed: float, nu: float, rho: float) -> tuple[float,
     return total, areas
 
 
-def mean_forces(out: Path) -> dict:
-    """Mean x force per body over the run's second half: (surface stress, its viscous part, momentum)."""
+def ray_law(spec, theta):
+    """A ray law of the case file (``polynomial`` or ``cosine``, radians) at ``theta``."""
+    if spec.type == "polynomial":
+        x = np.abs(theta) if spec.even else theta
+        return np.polynomial.polynomial.polyval(x, spec.coeffs)
+    return spec.a1 + spec.a2 * np.cos(theta * spec.w)
+
+
+def tip_wave_speed(fin) -> tuple[float, float, float]:
+    """Streamwise speed of the travelling wave along the tips of a fin hinged along its x axis
+    (dorsal, anal): the tip of ray ``theta`` lies at ``x = c(theta) cos(theta)``, its phase is
+    ``psi(theta)``, so the wave runs at ``omega / |dpsi/dx|``. Returns (lowest, highest, mean over
+    the tips' span ``omega dx / dpsi``) in m/s. An undulating fin gives thrust only while the
+    flow past it is slower than its wave (Lighthill 1960, elongated-body theory)."""
+    s = fin.shape
+    th = np.linspace(s.theta_chord[0], s.theta_chord[-1], 1401)
+    x = np.interp(th, s.theta_chord, s.chord) * np.cos(th)
+    psi = ray_law(s.phase, th)
+    v = abs(s.omega) / np.abs(np.gradient(psi, x))
+    return float(v.min()), float(v.max()), float(abs(s.omega * (x[-1] - x[0]) / (psi[-1] - psi[0])))
+
+
+def mean_forces(out: Path, period: float | None = None) -> dict:
+    """Mean x force per body over the run's second half (with ``period``: its last half of whole
+    periods): (surface stress, its viscous part, momentum exchange)."""
     tab = read_run_folder(out).table
     t = tab["t"]
-    m = t > 0.5 * t[-1]
+    start = 0.5 * t[-1] if period is None else t[-1] - math.floor(0.5 * t[-1] / period + 1e-9) * period
+    m = t > start + 1e-12
     res = {}
     for b in BODIES:
         fs = tab[f"Fp_x_{b}"] + tab[f"Fv_x_{b}"]
@@ -105,6 +144,7 @@ def main(argv=None):
     p.add_argument("--bl-per-s", default=f"{PAPER_BL_PER_S}", help="towing speeds in body lengths per second")
     p.add_argument("--fin-cells", type=float, default=2.0, help="fin thickness in cells (shipped: 2)")
     p.add_argument("--transits", type=float, default=5.0, help="run length in body lengths L/U")
+    p.add_argument("--beat", action="store_true", help="the fins beat as shipped (the net force: thrust - drag)")
     p.add_argument("--keep", default=None, help="folder to keep the run folders in")
     a = p.parse_args(argv)
     try:
@@ -119,31 +159,40 @@ def main(argv=None):
     text = shipped_case_text("pufferfish")
     spec = load_case(text)
     L, rho, nu = spec.length, spec.fluid.density, spec.fluid.kinematic_viscosity
-    print(f"pufferfish towed with flat fins, h = {a.h * 1e3:g} mm, fins {a.fin_cells:g} cells "
+    print(f"pufferfish towed with {'beating' if a.beat else 'flat'} fins, h = {a.h * 1e3:g} mm, fins {a.fin_cells:g} cells "
           f"({a.fin_cells * a.h * 1e3:g} mm) thick; jax {jax.__version__}, {jax.devices()[0].device_kind}, "
           f"{platform.machine()}, {os.cpu_count()} cores")
     f_paper = PAPER_POWER_OUT / (PAPER_BL_PER_S * L)
+    for fin in spec.bodies[1:]:
+        if fin.shape.axis == "x":
+            lo, hi, mean = tip_wave_speed(fin)
+            print(f"  {fin.name}: the wave along its ray tips runs at {lo:.3f}-{hi:.3f} m/s, {mean:.3f} m/s "
+                  f"over their span ({mean / L:.2f} BL/s; the paper's swimmer: {PAPER_BL_PER_S} BL/s)")
     for bl in speeds:
         U = bl * L
-        ov = towed_overrides(U, a.h, a.fin_cells, a.transits, L)
+        T = spec.time.period if a.beat else None
+        ov = towed_overrides(U, a.h, a.fin_cells, a.transits, L, T)
         setup = load_setup(text, ov, label="pufferfish, towed")
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(a.keep) / f"towed_{bl:g}" if a.keep else Path(tmp) / "run"
             run_setup(setup, out, progress=False, checkpoint_every=1000, checkpoint_seconds=1e9)
-            f = mean_forces(out)
+            f = mean_forces(out, T)
         wall = time.perf_counter() - t0
         fric, _ = friction_estimate(spec, U, nu, rho)
         q = 0.5 * rho * U ** 2 * math.pi * spec.bodies[0].shape.b * spec.bodies[0].shape.c
         print(f"\nU = {bl:g} BL/s = {U * 1e3:.1f} mm/s (Re = U L / nu = {U * L / nu:.0f}), {wall:.0f} s wall")
-        print("  mean x force (mN; + drag): surface stress (viscous part) / momentum exchange")
+        print(f"  mean x force (mN; + drag), {setup.n_steps} steps of {setup.dt:.3g} s: surface stress "
+              "(viscous part) / momentum exchange")
         for b, (fs, fv, fm) in f.items():
             print(f"    {b:7s} {fs * 1e3:+8.3f} ({fv * 1e3:+7.3f}) / {fm * 1e3:+8.3f}")
         ts, tm = sum(x[0] for x in f.values()), sum(x[2] for x in f.values())
         print(f"    total   {ts * 1e3:+8.3f}           / {tm * 1e3:+8.3f}   "
               f"(C_d on the largest cross-section {ts / q:.3f} / {tm / q:.3f})")
         print(f"  laminar skin-friction estimate (Blasius, wetted areas): {fric * 1e3:.3f} mN")
-        if abs(bl - PAPER_BL_PER_S) < 1e-9:
+        if abs(bl - PAPER_BL_PER_S) < 1e-9 and a.beat:
+            print("  the paper's swimmer swims steadily at this speed: its net force is zero")
+        elif abs(bl - PAPER_BL_PER_S) < 1e-9:
             print(f"  the paper's swimmer at this speed overcomes F_prop = P_out / u_x = {f_paper * 1e3:.2f} mN "
                   f"(eqs. 32-33): the momentum-route drag here is {tm / f_paper:.1f} times that")
 
