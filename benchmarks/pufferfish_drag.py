@@ -1,4 +1,4 @@
-"""Drag of the pufferfish towed with its fins held flat: the drag side of the self-propelled case.
+"""The pufferfish towed at a given speed: its drag with the fins held flat, its net force with them beating.
 
 A self-propelled fish swims where the fins' thrust equals the drag. This benchmark measures
 the drag alone: the shipped ``pufferfish`` case (paper case 4) with every base degree of
@@ -45,13 +45,14 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from finray.bodies.deform import FinRays
 from finray.casefile import load_case, load_setup, shipped_case_text
+from finray.casefile.build import build_shape
+from finray.cases.pufferfish import PAPER_BL_PER_S, PAPER_POWER_OUT
 from finray.power import momentum_exchange_force
 from finray.report import read_run_folder
 from finray.runner import run_setup
 
-PAPER_BL_PER_S = 1.71  # paper section 3.4
-PAPER_POWER_OUT = 0.8e-3  # W, eq. 32
 SHIPPED_H = 0.0025  # m, the shipped case's grid spacing
 BODIES = ("body", "dorsal", "anal", "caudal")
 
@@ -101,26 +102,18 @@ def friction_estimate(spec, speed: float, nu: float, rho: float) -> tuple[float,
     return total, areas
 
 
-def ray_law(spec, theta):
-    """A ray law of the case file (``polynomial`` or ``cosine``, radians) at ``theta``."""
-    if spec.type == "polynomial":
-        x = np.abs(theta) if spec.even else theta
-        return np.polynomial.polynomial.polyval(x, spec.coeffs)
-    return spec.a1 + spec.a2 * np.cos(theta * spec.w)
-
-
-def tip_wave_speed(fin) -> tuple[float, float, float]:
+def tip_wave_speed(fin: FinRays) -> tuple[float, float, float]:
     """Streamwise speed of the travelling wave along the tips of a fin hinged along its x axis
     (dorsal, anal): the tip of ray ``theta`` lies at ``x = c(theta) cos(theta)``, its phase is
     ``psi(theta)``, so the wave runs at ``omega / |dpsi/dx|``. Returns (lowest, highest, mean over
     the tips' span ``omega dx / dpsi``) in m/s. An undulating fin gives thrust only while the
     flow past it is slower than its wave (Lighthill 1960, elongated-body theory)."""
-    s = fin.shape
-    th = np.linspace(s.theta_chord[0], s.theta_chord[-1], 1401)
-    x = np.interp(th, s.theta_chord, s.chord) * np.cos(th)
-    psi = ray_law(s.phase, th)
-    v = abs(s.omega) / np.abs(np.gradient(psi, x))
-    return float(v.min()), float(v.max()), float(abs(s.omega * (x[-1] - x[0]) / (psi[-1] - psi[0])))
+    th = np.linspace(fin.theta_chord[0], fin.theta_chord[-1], 1401)
+    x = np.interp(th, fin.theta_chord, fin.chord) * np.cos(th)
+    psi = np.asarray(fin.phase(th))
+    w = abs(float(fin.omega))
+    v = w / np.abs(np.gradient(psi, x))
+    return float(v.min()), float(v.max()), float(abs(w * (x[-1] - x[0]) / (psi[-1] - psi[0])))
 
 
 def mean_forces(out: Path, period: float | None = None) -> dict:
@@ -165,7 +158,7 @@ def main(argv=None):
     f_paper = PAPER_POWER_OUT / (PAPER_BL_PER_S * L)
     for fin in spec.bodies[1:]:
         if fin.shape.axis == "x":
-            lo, hi, mean = tip_wave_speed(fin)
+            lo, hi, mean = tip_wave_speed(build_shape(fin.shape))
             print(f"  {fin.name}: the wave along its ray tips runs at {lo:.3f}-{hi:.3f} m/s, {mean:.3f} m/s "
                   f"over their span ({mean / L:.2f} BL/s; the paper's swimmer: {PAPER_BL_PER_S} BL/s)")
     for bl in speeds:
