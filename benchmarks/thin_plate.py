@@ -12,13 +12,21 @@ nearest the plate's mid-plane (over the span, two cells in from each edge) as a 
 mean drag coefficient by surface stress and by momentum exchange (time mean over the last 40%).
 An impermeable plate has no through-flow; the exact scheme with ``dt -> 0`` has none either.
 
+``--sweep V1,V2,...`` compares instead Galilean twins: a plate of chord ``c``, 2 cells thick,
+aligned with the stream (Re = 200, c/h = 20, a 12 c x 6 c channel periodic across), moving
+sideways at ``V`` across the fixed grid, against the same plate fixed on the grid in the oblique
+stream ``(U, -V)``. The two are the same flow; they differ only by the mask sweeping over the
+grid, which resets the faces it newly covers to the plate's velocity each stage. It prints the
+mean force coefficients along and across the stream on both routes (means over t = 4-8 c/U).
+
 Run: ``python benchmarks/thin_plate.py [--cells 2,3,4,6] [--cfl 0.3,0.15]`` (about 15 s a run
-on 2 CPU cores, with compilation).
+on 2 CPU cores, with compilation); ``--sweep 0.1,0.4`` (about 90 s a run).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import platform
 
@@ -68,11 +76,43 @@ def run(cells: float, cfl: float = 0.3, res: int = 20, offset: float = 0.0, t_en
             "cd_momentum": float(fm[m].mean())}
 
 
+def sweep_twin(V: float, moving: bool, cells: float = 2.0, res: int = 20, t_end: float = 8.0,
+               re: float = 200.0):
+    """Mean (C_x, C_y) by surface stress and by momentum exchange of a plate aligned with the
+    stream, moving sideways at ``V`` (``moving``) or fixed in the stream ``(U, -V)``."""
+    c, h, U = 1.0, 1.0 / res, 1.0
+    vin = (U, 0.0) if moving else (U, -V)
+    g = Grid((int(12 * res), int(6 * res)), h, [(inflow(vin), "outflow"), ("periodic", "periodic")],
+             dtype=jnp.float32)
+    x0, y0 = 4.0, 3.0 + 0.25 * h
+    vs = V if moving else 0.0
+
+    def bodies_fn(t):
+        yc = y0 + vs * t
+        X, Y = g.cell_centers()
+        qx, qy = jnp.abs(X - x0) - 0.5 * c, jnp.abs(Y - yc) - 0.5 * cells * h
+        sdf = jnp.sqrt(jnp.maximum(qx, 0.0) ** 2 + jnp.maximum(qy, 0.0) ** 2) + jnp.minimum(jnp.maximum(qx, qy), 0.0)
+        vel = immersed.rigid_velocity(g, (x0, yc), (0.0, vs))
+        centre = jnp.stack([jnp.asarray(x0, g.dtype), jnp.asarray(yc, g.dtype)])
+        return immersed.Bodies(immersed.mask_from_sdf(sdf, h)[None], tuple(v[None] for v in vel), centre[None])
+
+    st = flow.initial_state(g, (jnp.full(g.face_shape(0), U), jnp.full(g.face_shape(1), vin[1])))
+    st, hist = flow.simulate(st, g, flow.params(g, U * c / re), t_end=t_end, cfl=0.3, chunk=200,
+                             bodies_fn=bodies_fn)
+    t = np.concatenate([np.asarray(k.t) for k in hist])
+    q = 0.5 * U * U * c
+    fs = np.concatenate([np.asarray(k.forces.pressure + k.forces.viscous)[:, 0] for k in hist]) / q
+    fm = np.concatenate([np.asarray(k.forces.penalty)[:, 0] for k in hist]) / q
+    m = t > 0.5 * t_end
+    return fs[m].mean(0), fm[m].mean(0)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--cells", default="2,3,4,6", help="plate thicknesses in cells")
     p.add_argument("--cfl", default="0.3,0.15", help="Courant numbers (dt from the CFL limit)")
     p.add_argument("--offsets", default="0,0.5", help="plate centre offsets from a face, in cells")
+    p.add_argument("--sweep", default=None, help="sideways speeds V/U: the moving plate against its fixed twin")
     a = p.parse_args(argv)
     try:
         cfls, cells, offsets = ([float(x) for x in getattr(a, k).split(",")] for k in ("cfl", "cells", "offsets"))
@@ -82,6 +122,22 @@ def main(argv=None):
         p.error(f"--cfl must lie in (0, 1], got {a.cfl}")
     if not all(k >= 1 for k in cells):
         p.error(f"--cells must be at least 1 (a plate thinner than a cell is not on the grid), got {a.cells}")
+    if a.sweep is not None:
+        try:
+            speeds = [float(x) for x in a.sweep.split(",")]
+        except ValueError:
+            p.error(f"--sweep expects comma-separated numbers, got {a.sweep!r}")
+        if not all(math.isfinite(v) and v > 0 for v in speeds):
+            p.error(f"--sweep speeds must be positive, got {a.sweep}")
+        print(f"plate along a stream, moving sideways at V against its twin fixed in (U, -V); Re 200, c/h = 20; "
+              f"jax {jax.__version__}, {jax.devices()[0].device_kind}, {platform.machine()}, {os.cpu_count()} cores")
+        print("V/U   plate     Cx surface  Cx momentum  Cy surface  Cy momentum")
+        for v in speeds:
+            for moving in (False, True):
+                fs, fm = sweep_twin(v, moving)
+                print(f"{v:4g}  {'moving' if moving else 'fixed ':6s}  {fs[0]:10.4f}  {fm[0]:11.4f}  {fs[1]:10.4f}  "
+                      f"{fm[1]:11.4f}", flush=True)
+        return
     print(f"thin plate across a stream, Re 100, c/h = 20; jax {jax.__version__}, {jax.devices()[0].device_kind}, "
           f"{platform.machine()}, {os.cpu_count()} cores")
     print("cells  CFL   offset  through-flow/U  ratio to U dt/t  Cd surface  Cd momentum")

@@ -152,6 +152,7 @@ def test_coupled_step_benchmark_case_option_bad_input(args, says):
     ("thin_plate.py", ["--cfl", "1.5"], "--cfl must lie in (0, 1], got 1.5"),
     ("thin_plate.py", ["--cells", "2,0.5"], "--cells must be at least 1"),
     ("thin_plate.py", ["--offsets", "half"], "expect comma-separated numbers"),
+    ("thin_plate.py", ["--sweep", "0.1,-0.4"], "--sweep speeds must be positive, got 0.1,-0.4"),
 ])
 def test_drag_and_plate_benchmarks_bad_input(script, args, says):
     """``benchmarks/pufferfish_drag.py`` and ``benchmarks/thin_plate.py``: a bad number stops with one
