@@ -13,7 +13,8 @@ mean drag coefficient by surface stress and by momentum exchange (time mean over
 An impermeable plate has no through-flow; the exact scheme with ``dt -> 0`` has none either.
 
 ``--sweep V1,V2,...`` compares instead Galilean twins: a plate of chord ``c``, 2 cells thick,
-aligned with the stream (Re = 200, c/h = 20, a 12 c x 6 c channel periodic across), moving
+aligned with the stream (Re = 200, c/h = 20, a 12 c x 6 c channel periodic across, the plate
+wrapping round it), moving
 sideways at ``V`` across the fixed grid, against the same plate fixed on the grid in the oblique
 stream ``(U, -V)``. The two are the same flow; they differ only by the mask sweeping over the
 grid, which resets the faces it newly covers to the plate's velocity each stage. It prints the
@@ -82,15 +83,17 @@ def sweep_twin(V: float, moving: bool, cells: float = 2.0, res: int = 20, t_end:
     stream, moving sideways at ``V`` (``moving``) or fixed in the stream ``(U, -V)``."""
     c, h, U = 1.0, 1.0 / res, 1.0
     vin = (U, 0.0) if moving else (U, -V)
-    g = Grid((int(12 * res), int(6 * res)), h, [(inflow(vin), "outflow"), ("periodic", "periodic")],
+    ly = 6.0
+    g = Grid((int(12 * res), int(ly * res)), h, [(inflow(vin), "outflow"), ("periodic", "periodic")],
              dtype=jnp.float32)
-    x0, y0 = 4.0, 3.0 + 0.25 * h
+    x0, y0 = 4.0, 0.5 * ly + 0.25 * h
     vs = V if moving else 0.0
 
     def bodies_fn(t):
         yc = y0 + vs * t
         X, Y = g.cell_centers()
-        qx, qy = jnp.abs(X - x0) - 0.5 * c, jnp.abs(Y - yc) - 0.5 * cells * h
+        dy = jnp.mod(Y - yc + 0.5 * ly, ly) - 0.5 * ly  # periodic across the stream
+        qx, qy = jnp.abs(X - x0) - 0.5 * c, jnp.abs(dy) - 0.5 * cells * h
         sdf = jnp.sqrt(jnp.maximum(qx, 0.0) ** 2 + jnp.maximum(qy, 0.0) ** 2) + jnp.minimum(jnp.maximum(qx, qy), 0.0)
         vel = immersed.rigid_velocity(g, (x0, yc), (0.0, vs))
         centre = jnp.stack([jnp.asarray(x0, g.dtype), jnp.asarray(yc, g.dtype)])
