@@ -14,14 +14,13 @@ An impermeable plate has no through-flow; the exact scheme with ``dt -> 0`` has 
 
 ``--sweep V1,V2,...`` compares instead Galilean twins: a plate of chord ``c``, 2 cells thick,
 aligned with the stream (Re = 200, c/h = 20, a 12 c x 6 c channel periodic across, the plate
-wrapping round it), moving
-sideways at ``V`` across the fixed grid, against the same plate fixed on the grid in the oblique
-stream ``(U, -V)``. The two are the same flow; they differ only by the mask sweeping over the
+wrapping round it), moving sideways at ``V`` across the fixed grid, against the same plate fixed
+on the grid in the oblique stream ``(U, -V)``. The two are the same flow; they differ only by the mask sweeping over the
 grid, which resets the faces it newly covers to the plate's velocity each stage. It prints the
 mean force coefficients along and across the stream on both routes (means over t = 4-8 c/U).
 
 Run: ``python benchmarks/thin_plate.py [--cells 2,3,4,6] [--cfl 0.3,0.15]`` (about 15 s a run
-on 2 CPU cores, with compilation); ``--sweep 0.1,0.4`` (about 90 s a run).
+on 2 CPU cores, with compilation); ``--sweep 0.1,0.4,2`` (90 s to 5 min a run).
 """
 
 from __future__ import annotations
@@ -39,12 +38,20 @@ from finray.fluid import flow, immersed
 from finray.fluid.grid import Grid, inflow
 
 
-def plate_sdf(g: Grid, centre, half_thickness: float, half_chord: float):
-    """Signed distance of a box across the stream (normal along x), at the cell centres."""
-    X, Y = g.cell_centers()
-    qx, qy = jnp.abs(X - centre[0]) - half_thickness, jnp.abs(Y - centre[1]) - half_chord
+def box_sdf(dx, dy, half_x: float, half_y: float):
+    """Signed distance of a box of half-sides ``half_x``, ``half_y`` at offsets ``dx``, ``dy`` from its centre."""
+    qx, qy = jnp.abs(dx) - half_x, jnp.abs(dy) - half_y
     outside = jnp.sqrt(jnp.maximum(qx, 0.0) ** 2 + jnp.maximum(qy, 0.0) ** 2)
     return outside + jnp.minimum(jnp.maximum(qx, qy), 0.0)
+
+
+def mean_coefficients(hist, q: float, after: float):
+    """Time means after ``after`` of the force (x and y) by surface stress and by momentum exchange, over ``q``."""
+    t = np.concatenate([np.asarray(k.t) for k in hist])
+    fs = np.concatenate([np.asarray(k.forces.pressure + k.forces.viscous)[:, 0] for k in hist]) / q
+    fm = np.concatenate([np.asarray(k.forces.penalty)[:, 0] for k in hist]) / q
+    m = t > after
+    return fs[m].mean(0), fm[m].mean(0)
 
 
 def run(cells: float, cfl: float = 0.3, res: int = 20, offset: float = 0.0, t_end: float = 8.0,
@@ -55,7 +62,8 @@ def run(cells: float, cfl: float = 0.3, res: int = 20, offset: float = 0.0, t_en
     g = Grid((int(lx * res), int(ly * res)), h, [(inflow((U, 0.0)), "outflow"), ("slip", "slip")],
              dtype=jnp.float32)
     centre = (4.0 + offset * h, 0.5 * ly)
-    chi = immersed.mask_from_sdf(plate_sdf(g, centre, 0.5 * cells * h, 0.5 * c), h)
+    X, Y = g.cell_centers()
+    chi = immersed.mask_from_sdf(box_sdf(X - centre[0], Y - centre[1], 0.5 * cells * h, 0.5 * c), h)
     bodies = immersed.make_bodies(g, [chi], [g.zeros_velocity()], [centre])
     st = flow.initial_state(g, (jnp.full(g.face_shape(0), U), jnp.zeros(g.face_shape(1))))
     st, hist = flow.simulate(st, g, flow.params(g, U * c / re), t_end=t_end, cfl=cfl, chunk=200,
@@ -66,15 +74,10 @@ def run(cells: float, cfl: float = 0.3, res: int = 20, offset: float = 0.0, t_en
     span = np.abs(yf - centre[1]) < 0.5 * c - 2 * h
     through = float(np.mean(np.asarray(st.u[0])[i, span])) / U
     t = np.concatenate([np.asarray(k.t) for k in hist])
-    dts = np.diff(np.concatenate([[0.0], t]))
-    q = 0.5 * U * U * c
-    fs = np.concatenate([np.asarray(k.forces.pressure + k.forces.viscous)[:, 0, 0] for k in hist]) / q
-    fm = np.concatenate([np.asarray(k.forces.penalty)[:, 0, 0] for k in hist]) / q
-    m = t > 0.6 * t_end
-    dt = float(np.median(dts[m]))
+    dt = float(np.median(np.diff(t)[t[1:] > 0.6 * t_end]))
+    fs, fm = mean_coefficients(hist, 0.5 * U * U * c, 0.6 * t_end)
     return {"cells": cells, "cfl": cfl, "offset": offset, "through_flow": through, "dt": dt,
-            "ratio": through / (U * dt / (cells * h)), "cd_surface": float(fs[m].mean()),
-            "cd_momentum": float(fm[m].mean())}
+            "ratio": through / (U * dt / (cells * h)), "cd_surface": float(fs[0]), "cd_momentum": float(fm[0])}
 
 
 def sweep_twin(V: float, moving: bool, cells: float = 2.0, res: int = 20, t_end: float = 8.0,
@@ -93,8 +96,7 @@ def sweep_twin(V: float, moving: bool, cells: float = 2.0, res: int = 20, t_end:
         yc = y0 + vs * t
         X, Y = g.cell_centers()
         dy = jnp.mod(Y - yc + 0.5 * ly, ly) - 0.5 * ly  # periodic across the stream
-        qx, qy = jnp.abs(X - x0) - 0.5 * c, jnp.abs(dy) - 0.5 * cells * h
-        sdf = jnp.sqrt(jnp.maximum(qx, 0.0) ** 2 + jnp.maximum(qy, 0.0) ** 2) + jnp.minimum(jnp.maximum(qx, qy), 0.0)
+        sdf = box_sdf(X - x0, dy, 0.5 * c, 0.5 * cells * h)
         vel = immersed.rigid_velocity(g, (x0, yc), (0.0, vs))
         centre = jnp.stack([jnp.asarray(x0, g.dtype), jnp.asarray(yc, g.dtype)])
         return immersed.Bodies(immersed.mask_from_sdf(sdf, h)[None], tuple(v[None] for v in vel), centre[None])
@@ -102,12 +104,7 @@ def sweep_twin(V: float, moving: bool, cells: float = 2.0, res: int = 20, t_end:
     st = flow.initial_state(g, (jnp.full(g.face_shape(0), U), jnp.full(g.face_shape(1), vin[1])))
     st, hist = flow.simulate(st, g, flow.params(g, U * c / re), t_end=t_end, cfl=0.3, chunk=200,
                              bodies_fn=bodies_fn)
-    t = np.concatenate([np.asarray(k.t) for k in hist])
-    q = 0.5 * U * U * c
-    fs = np.concatenate([np.asarray(k.forces.pressure + k.forces.viscous)[:, 0] for k in hist]) / q
-    fm = np.concatenate([np.asarray(k.forces.penalty)[:, 0] for k in hist]) / q
-    m = t > 0.5 * t_end
-    return fs[m].mean(0), fm[m].mean(0)
+    return mean_coefficients(hist, 0.5 * U * U * c, 0.5 * t_end)
 
 
 def main(argv=None):
