@@ -48,24 +48,24 @@ import numpy as np
 from finray.bodies.deform import FinRays
 from finray.casefile import load_case, load_setup, shipped_case_text
 from finray.casefile.build import build_shape
-from finray.cases.pufferfish import PAPER_BL_PER_S, PAPER_POWER_OUT
+from finray.cases.pufferfish import FINS, PAPER_BL_PER_S, PAPER_POWER_OUT, _cross_section
 from finray.power import momentum_exchange_force
 from finray.report import read_run_folder
 from finray.runner import run_setup
 
-SHIPPED_H = 0.0025  # m, the shipped case's grid spacing
-BODIES = ("body", "dorsal", "anal", "caudal")
+BODIES = ("body",) + FINS
 
 
 def towed_overrides(speed: float, h: float, fin_cells: float, transits: float, length: float,
-                    beat_period: float | None = None) -> dict:
+                    beat_period: float | None = None, shipped_h: float = 0.0025,
+                    shipped_steps: int = 500) -> dict:
     """Case-file overrides of the shipped pufferfish that tow it at ``speed`` with flat fins, or with
     the fins beating as shipped (``beat_period``: the gait period; the run then lasts whole periods
-    and ``dt`` is at most the shipped T/500 scaled with ``h``)."""
+    and ``dt`` is at most the shipped ``T / shipped_steps`` scaled with ``h / shipped_h``)."""
     dt = 0.3 * h / speed
     duration = transits * length / speed
     if beat_period is not None:
-        dt = min(dt, beat_period / 500 * h / SHIPPED_H)
+        dt = min(dt, beat_period / shipped_steps * h / shipped_h)
         duration = math.ceil(duration / beat_period) * beat_period
     ov = {"domain.h": h, "domain.size": [2 * length, 0.13, 0.13], "domain.reference_at": [0.07, 0.065, 0.065],
           "domain.follow": [False, False, False],
@@ -164,7 +164,7 @@ def main(argv=None):
     for bl in speeds:
         U = bl * L
         T = spec.time.period if a.beat else None
-        ov = towed_overrides(U, a.h, a.fin_cells, a.transits, L, T)
+        ov = towed_overrides(U, a.h, a.fin_cells, a.transits, L, T, spec.domain.h, spec.time.steps_per_period)
         setup = load_setup(text, ov, label="pufferfish, towed")
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory() as tmp:
@@ -173,7 +173,7 @@ def main(argv=None):
             f = mean_forces(out, T)
         wall = time.perf_counter() - t0
         fric, _ = friction_estimate(spec, U, nu, rho)
-        q = 0.5 * rho * U ** 2 * math.pi * spec.bodies[0].shape.b * spec.bodies[0].shape.c
+        q = 0.5 * rho * U ** 2 * _cross_section()
         print(f"\nU = {bl:g} BL/s = {U * 1e3:.1f} mm/s (Re = U L / nu = {U * L / nu:.0f}), {wall:.0f} s wall")
         print(f"  mean x force (mN; + drag), {setup.n_steps} steps of {setup.dt:.3g} s: surface stress "
               "(viscous part) / momentum exchange")

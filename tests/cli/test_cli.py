@@ -135,10 +135,15 @@ def test_bad_run_options_give_one_line_errors(option, message, tmp_path):
 def test_coupled_step_benchmark_case_option_bad_input(args, says):
     """``benchmarks/coupled_step.py``: a bad case name, a case without bodies, a malformed
     ``--set`` or no timed pair stops with one line naming it, before anything is compiled."""
+    _assert_benchmark_refuses("coupled_step.py", args, says)
+
+
+def _assert_benchmark_refuses(script, args, says):
+    """``benchmarks/<script> args`` exits with status 2 and the one-line message ``says``, no traceback."""
     from pathlib import Path
 
-    script = Path(__file__).resolve().parents[2] / "benchmarks" / "coupled_step.py"
-    r = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=120)
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / script
+    r = subprocess.run([sys.executable, str(path), *args], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2
     assert says in r.stderr
     assert "Traceback" not in r.stderr
@@ -157,10 +162,4 @@ def test_coupled_step_benchmark_case_option_bad_input(args, says):
 def test_drag_and_plate_benchmarks_bad_input(script, args, says):
     """``benchmarks/pufferfish_drag.py`` and ``benchmarks/thin_plate.py``: a bad number stops with one
     line naming the option and the value, before anything is run."""
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / script
-    r = subprocess.run([sys.executable, str(path), *args], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2
-    assert says in r.stderr
-    assert "Traceback" not in r.stderr
+    _assert_benchmark_refuses(script, args, says)
