@@ -58,14 +58,16 @@ BODIES = ("body",) + FINS
 
 def towed_overrides(speed: float, h: float, fin_cells: float, transits: float, length: float,
                     beat_period: float | None = None, shipped_h: float = 0.0025,
-                    shipped_steps: int = 500) -> dict:
+                    shipped_steps: int = 500, steps_per_period: int | None = None) -> dict:
     """Case-file overrides of the shipped pufferfish that tow it at ``speed`` with flat fins, or with
     the fins beating as shipped (``beat_period``: the gait period; the run then lasts whole periods
-    and ``dt`` is at most the shipped ``T / shipped_steps`` scaled with ``h / shipped_h``)."""
+    and ``dt`` is at most the shipped ``T / shipped_steps`` scaled with ``h / shipped_h``, or
+    ``T / steps_per_period`` when that is given)."""
     dt = 0.3 * h / speed
     duration = transits * length / speed
     if beat_period is not None:
-        dt = min(dt, beat_period / shipped_steps * h / shipped_h)
+        dt = min(dt, beat_period / shipped_steps * h / shipped_h if steps_per_period is None
+                 else beat_period / steps_per_period)
         duration = math.ceil(duration / beat_period) * beat_period
     ov = {"domain.h": h, "domain.size": [2 * length, 0.13, 0.13], "domain.reference_at": [0.07, 0.065, 0.065],
           "domain.follow": [False, False, False],
@@ -118,10 +120,11 @@ def tip_wave_speed(fin: FinRays) -> tuple[float, float, float]:
 
 def mean_forces(out: Path, period: float | None = None) -> dict:
     """Mean x force per body over the run's second half (with ``period``: its last half of whole
-    periods): (surface stress, its viscous part, momentum exchange)."""
+    periods, at least one): (surface stress, its viscous part, momentum exchange)."""
     tab = read_run_folder(out).table
     t = tab["t"]
-    start = 0.5 * t[-1] if period is None else t[-1] - math.floor(0.5 * t[-1] / period + 1e-9) * period
+    # with a period: the last half of the whole periods, at least the last one
+    start = 0.5 * t[-1] if period is None else t[-1] - max(1, math.floor(0.5 * t[-1] / period + 1e-9)) * period
     m = t > start + 1e-12
     res = {}
     for b in BODIES:
@@ -138,8 +141,13 @@ def main(argv=None):
     p.add_argument("--fin-cells", type=float, default=2.0, help="fin thickness in cells (shipped: 2)")
     p.add_argument("--transits", type=float, default=5.0, help="run length in body lengths L/U")
     p.add_argument("--beat", action="store_true", help="the fins beat as shipped (the net force: thrust - drag)")
+    p.add_argument("--steps-per-period", type=int, default=None,
+                   help="with --beat: dt = T / N at any h (default: the shipped T/500 scaled with h)")
     p.add_argument("--keep", default=None, help="folder to keep the run folders in")
     a = p.parse_args(argv)
+    if a.steps_per_period is not None and (not a.beat or a.steps_per_period < 1):
+        p.error(f"--steps-per-period needs --beat and a positive count, got {a.steps_per_period}"
+                + ("" if a.beat else " without --beat"))
     try:
         speeds = [float(x) for x in a.bl_per_s.split(",")]
     except ValueError:
@@ -164,7 +172,8 @@ def main(argv=None):
     for bl in speeds:
         U = bl * L
         T = spec.time.period if a.beat else None
-        ov = towed_overrides(U, a.h, a.fin_cells, a.transits, L, T, spec.domain.h, spec.time.steps_per_period)
+        ov = towed_overrides(U, a.h, a.fin_cells, a.transits, L, T, spec.domain.h, spec.time.steps_per_period,
+                             a.steps_per_period)
         setup = load_setup(text, ov, label="pufferfish, towed")
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory() as tmp:

@@ -154,6 +154,8 @@ def _assert_benchmark_refuses(script, args, says):
     ("pufferfish_drag.py", ["--bl-per-s", "1.71,fast"], "--bl-per-s expects comma-separated numbers, got '1.71,fast'"),
     ("pufferfish_drag.py", ["--bl-per-s", "0"], "--bl-per-s must be positive, got 0"),
     ("pufferfish_drag.py", ["--fin-cells", "1.5"], "--fin-cells must be at least 2"),
+    ("pufferfish_drag.py", ["--steps-per-period", "400"], "--steps-per-period needs --beat"),
+    ("pufferfish_drag.py", ["--beat", "--steps-per-period", "0"], "got 0"),
     ("thin_plate.py", ["--cfl", "1.5"], "--cfl must lie in (0, 1], got 1.5"),
     ("thin_plate.py", ["--cells", "2,0.5"], "--cells must be at least 1"),
     ("thin_plate.py", ["--offsets", "half"], "expect comma-separated numbers"),
