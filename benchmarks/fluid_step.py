@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/fluid_step.py            # everything (tens of minutes on 2 CPU cores)
     .venv/bin/python benchmarks/fluid_step.py --perf     # only ns/cell/step and bytes/cell
     .venv/bin/python benchmarks/fluid_step.py --quick    # CI resolutions, a minute or two
+    .venv/bin/python benchmarks/fluid_step.py --sphere 10 14 20   # only the sphere, at D/h = 10, 14, 20
 
 Prints one JSON object per item (keys as in the summary.json of issue 3) and the device used.
 Side by side, in the same run, OpenFOAM's ``icoFoam`` on its lid-driven cavity tutorial with the
@@ -79,11 +80,21 @@ def main(argv=None):
     ap.add_argument("--no-icofoam", action="store_true", help="skip the OpenFOAM icoFoam comparison")
     ap.add_argument("--icofoam-steps", type=int, default=10, help="icoFoam steps (the first 2 untimed)")
     ap.add_argument("--icofoam-np", type=int, nargs="+", default=[1, 2], help="icoFoam MPI ranks to run")
+    ap.add_argument("--sphere", type=int, nargs="+", metavar="D_OVER_H",
+                    help="only the Re = 100 sphere, at these cells per diameter (a grid-convergence study)")
     args = ap.parse_args(argv)
+    if args.sphere and min(args.sphere) < 4:
+        ap.error(f"--sphere needs at least 4 cells per diameter, got {min(args.sphere)}")
     dtype = jnp.dtype(args.dtype)
     print(json.dumps({"device": str(jax.devices()[0]), "platform": platform.platform(),
                       "processor": cpu_model(), "jax": jax.__version__,
                       "cpu_count": __import__("os").cpu_count()}), flush=True)
+
+    if args.sphere:
+        for res in args.sphere:
+            t0 = time.perf_counter()
+            show(f"sphere-re100 D/h={res}", V.sphere_re100(res=res, dtype=dtype), t0)
+        return 0
 
     big2d = (256, 256) if args.quick else (1024, 1024)
     big3d = (32, 32, 32) if args.quick else (128, 128, 128)  # the issue's 3D case
