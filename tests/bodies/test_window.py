@@ -306,3 +306,19 @@ def test_packed_owner_keys_give_the_two_channel_union(wrap):
     np.testing.assert_array_equal(np.asarray(ck), np.asarray(c2))
     np.testing.assert_array_equal(np.asarray(ok), np.asarray(o2))
     assert int(jnp.sum(c2 > 0)) > 300 and int(jnp.max(o2)) == nb - 1  # the windows overlap and reach
+
+
+def test_band_is_counted_in_each_bodys_own_window():
+    """``plan_windows`` counts a body's interface band in a window of its own size: for a small
+    body beside a large one the count equals the one in the shared, largest window, over the same
+    orientations and sub-cell offsets, and the plan's band is made from the larger count."""
+    g = Grid((96, 96), 1.0 / 32, [("periodic",) * 2] * 2, origin=(-1.5, -1.5))
+    shapes = (geo.Ellipse(1.0, 0.15), geo.TaperedCapsule(0.2, 0.04, 0.02))
+    balls = [win._bounding_ball(s, "body") for s in shapes]
+    halves = [int(math.ceil(R / g.h)) + 3 for _, R in balls]  # the plan's margin for width 1
+    assert halves[1] < halves[0] - 8  # the small body's own window is much smaller
+    counts = [win._band_cells(s, g, np.asarray(c), n, 1.0) for s, (c, _), n in zip(shapes, balls, halves)]
+    shared = win._band_cells(shapes[1], g, np.asarray(balls[1][0]), halves[0], 1.0)
+    assert counts[1] == shared > 0
+    plan = win.plan_windows(g, shapes)
+    assert plan.band == int(min(np.prod(plan.size), math.ceil(1.5 * max(counts)) + 32))

@@ -174,7 +174,9 @@ def _plan_windows(grid, shapes, width, lift, names, wrap, band_factor) -> Window
     for k, j in enumerate(shaped):
         leaves, tree = jax.tree_util.tree_flatten(shapes[j])
         groups.setdefault((tree, tuple(np.shape(x) for x in leaves)), []).append(k)
-    most = max(_band_cells(shapes[j], grid, np.asarray(c), half, width) for j, c in zip(shaped, centers))
+    # each body's band is counted in its own window (its ball plus the margin holds all of it):
+    # the same count as in the shared, largest window, at a fraction of the points for small bodies
+    most = max(_band_cells(shapes[j], grid, np.asarray(c), hk, width) for j, c, hk in zip(shaped, centers, halves))
     band = int(min(np.prod(size), math.ceil(band_factor * most) + 32))
     return WindowPlan(size, half, outer, halo, tuple(centers), pad, wraps, band,
                       tuple(tuple(g) for g in groups.values()))
