@@ -47,6 +47,8 @@ import numpy as np
 
 from finray.bodies.deform import FinRays
 from finray.casefile import load_case, load_setup, shipped_case_text
+from finray.casefile.load import parse_overrides
+from finray.errors import FinrayError
 from finray.casefile.build import build_shape
 from finray.cases.pufferfish import FINS, PAPER_BL_PER_S, PAPER_POWER_OUT, _cross_section
 from finray.power import momentum_exchange_force
@@ -144,6 +146,8 @@ def main(argv=None):
     p.add_argument("--steps-per-period", type=int, default=None,
                    help="with --beat: dt = T / N at any h (default: the shipped T/500 scaled with h)")
     p.add_argument("--keep", default=None, help="folder to keep the run folders in")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="a case-file field of the fish (e.g. its fins' ray angles), as finray run --set")
     a = p.parse_args(argv)
     if a.steps_per_period is not None and (not a.beat or a.steps_per_period < 1):
         p.error(f"--steps-per-period needs --beat and a positive count, got {a.steps_per_period}"
@@ -158,8 +162,14 @@ def main(argv=None):
     if not a.fin_cells >= 2:
         p.error(f"--fin-cells must be at least 2 (the thinnest fin the grid represents), got {a.fin_cells:g}")
     text = shipped_case_text("pufferfish")
-    spec = load_case(text)
+    try:
+        extra = parse_overrides(a.set)
+        spec = load_case(text, extra, label="pufferfish")
+    except FinrayError as exc:
+        p.error(str(exc))
     L, rho, nu = spec.length, spec.fluid.density, spec.fluid.kinematic_viscosity
+    if extra:
+        print("case fields set: " + ", ".join(f"{k} = {v}" for k, v in extra.items()))
     print(f"pufferfish towed with {'beating' if a.beat else 'flat'} fins, h = {a.h * 1e3:g} mm, fins {a.fin_cells:g} cells "
           f"({a.fin_cells * a.h * 1e3:g} mm) thick; jax {jax.__version__}, {jax.devices()[0].device_kind}, "
           f"{platform.machine()}, {os.cpu_count()} cores")
@@ -174,7 +184,7 @@ def main(argv=None):
         T = spec.time.period if a.beat else None
         ov = towed_overrides(U, a.h, a.fin_cells, a.transits, L, T, spec.domain.h, spec.time.steps_per_period,
                              a.steps_per_period)
-        setup = load_setup(text, ov, label="pufferfish, towed")
+        setup = load_setup(text, {**extra, **ov}, label="pufferfish, towed")
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(a.keep) / f"towed_{bl:g}" if a.keep else Path(tmp) / "run"

@@ -155,6 +155,7 @@ def _assert_benchmark_refuses(script, args, says):
     ("pufferfish_drag.py", ["--bl-per-s", "0"], "--bl-per-s must be positive, got 0"),
     ("pufferfish_drag.py", ["--fin-cells", "1.5"], "--fin-cells must be at least 2"),
     ("pufferfish_drag.py", ["--steps-per-period", "400"], "--steps-per-period needs --beat"),
+    ("pufferfish_drag.py", ["--set", "bodies[1].shape.theta_chord=[0.6,fast]"], "theta_chord"),
     ("pufferfish_drag.py", ["--beat", "--steps-per-period", "0"], "got 0"),
     ("thin_plate.py", ["--cfl", "1.5"], "--cfl must lie in (0, 1], got 1.5"),
     ("fluid_step.py", ["--sphere", "14", "2"], "--sphere needs at least 4 cells per diameter, got 2"),
