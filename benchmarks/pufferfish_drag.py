@@ -28,8 +28,10 @@ References printed beside the totals:
   estimate of the whole drag.
 
 Run: ``python benchmarks/pufferfish_drag.py [--h 0.0025] [--bl-per-s 1.71,0.26] [--transits 5]
-[--beat]`` (h = 2.5 mm, one speed, flat fins: about 3 min on 2 CPU cores; h = 1.25 mm about seven
-times that; ``--beat`` takes more steps, each dearer).
+[--beat [--steps-per-period 500]] [--set KEY=VALUE ...]`` (h = 2.5 mm, one speed, flat fins: about
+3 min on 2 CPU cores; h = 1.25 mm about seven times that; ``--beat`` takes more steps, each dearer:
+7 periods at T/500 took 411 s at h = 2.5 mm and 2167 s at 1.25 mm). ``--set`` tows a variant of the
+fish, e.g. ``--set 'bodies[1].shape.chord=[0.03,0.04,0.03]'`` (the dorsal fin's rays 5/3 longer).
 """
 
 from __future__ import annotations
@@ -147,7 +149,8 @@ def main(argv=None):
                    help="with --beat: dt = T / N at any h (default: the shipped T/500 scaled with h)")
     p.add_argument("--keep", default=None, help="folder to keep the run folders in")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="a case-file field of the fish (e.g. its fins' ray angles), as finray run --set")
+                   help="a case-file field of the fish (e.g. its fins' ray lengths), as finray run --set; "
+                        "the towing set-up (domain, base modes, time, fin thickness) stays the benchmark's")
     a = p.parse_args(argv)
     if a.steps_per_period is not None and (not a.beat or a.steps_per_period < 1):
         p.error(f"--steps-per-period needs --beat and a positive count, got {a.steps_per_period}"
