@@ -49,10 +49,10 @@ import numpy as np
 
 from finray.bodies.deform import FinRays
 from finray.casefile import load_case, load_setup, shipped_case_text
-from finray.casefile.load import parse_overrides
-from finray.errors import FinrayError
 from finray.casefile.build import build_shape
+from finray.casefile.load import parse_overrides
 from finray.cases.pufferfish import FINS, PAPER_BL_PER_S, PAPER_POWER_OUT, _cross_section
+from finray.errors import FinrayError
 from finray.power import momentum_exchange_force
 from finray.report import read_run_folder
 from finray.runner import run_setup
@@ -61,17 +61,14 @@ BODIES = ("body",) + FINS
 
 
 def towed_overrides(speed: float, h: float, fin_cells: float, transits: float, length: float,
-                    beat_period: float | None = None, shipped_h: float = 0.0025,
-                    shipped_steps: int = 500, steps_per_period: int | None = None) -> dict:
+                    beat_period: float | None = None, beat_dt: float | None = None) -> dict:
     """Case-file overrides of the shipped pufferfish that tow it at ``speed`` with flat fins, or with
     the fins beating as shipped (``beat_period``: the gait period; the run then lasts whole periods
-    and ``dt`` is at most the shipped ``T / shipped_steps`` scaled with ``h / shipped_h``, or
-    ``T / steps_per_period`` when that is given)."""
+    and ``dt`` is at most ``beat_dt``)."""
     dt = 0.3 * h / speed
     duration = transits * length / speed
     if beat_period is not None:
-        dt = min(dt, beat_period / shipped_steps * h / shipped_h if steps_per_period is None
-                 else beat_period / steps_per_period)
+        dt = min(dt, beat_dt)
         duration = math.ceil(duration / beat_period) * beat_period
     ov = {"domain.h": h, "domain.size": [2 * length, 0.13, 0.13], "domain.reference_at": [0.07, 0.065, 0.065],
           "domain.follow": [False, False, False],
@@ -182,11 +179,13 @@ def main(argv=None):
             lo, hi, mean = tip_wave_speed(build_shape(fin.shape))
             print(f"  {fin.name}: the wave along its ray tips runs at {lo:.3f}-{hi:.3f} m/s, {mean:.3f} m/s "
                   f"over their span ({mean / L:.2f} BL/s; the paper's swimmer: {PAPER_BL_PER_S} BL/s)")
+    # with --beat: the shipped T / N scaled with h, or T / --steps-per-period at any h
+    beat_dt = (spec.time.period / spec.time.steps_per_period * a.h / spec.domain.h if a.steps_per_period is None
+               else spec.time.period / a.steps_per_period)
     for bl in speeds:
         U = bl * L
         T = spec.time.period if a.beat else None
-        ov = towed_overrides(U, a.h, a.fin_cells, a.transits, L, T, spec.domain.h, spec.time.steps_per_period,
-                             a.steps_per_period)
+        ov = towed_overrides(U, a.h, a.fin_cells, a.transits, L, T, beat_dt)
         setup = load_setup(text, {**extra, **ov}, label="pufferfish, towed")
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory() as tmp:

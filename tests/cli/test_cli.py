@@ -158,12 +158,12 @@ def _assert_benchmark_refuses(script, args, says):
     ("pufferfish_drag.py", ["--set", "bodies[1].shape.theta_chord=[0.6,fast]"], "theta_chord"),
     ("pufferfish_drag.py", ["--beat", "--steps-per-period", "0"], "got 0"),
     ("thin_plate.py", ["--cfl", "1.5"], "--cfl must lie in (0, 1], got 1.5"),
-    ("fluid_step.py", ["--sphere", "14", "2"], "--sphere needs at least 4 cells per diameter, got 2"),
     ("thin_plate.py", ["--cells", "2,0.5"], "--cells must be at least 1"),
     ("thin_plate.py", ["--offsets", "half"], "expect comma-separated numbers"),
     ("thin_plate.py", ["--sweep", "0.1,-0.4"], "--sweep speeds must be positive, got 0.1,-0.4"),
+    ("fluid_step.py", ["--sphere", "14", "2"], "--sphere needs at least 4 cells per diameter, got 2"),
 ])
 def test_drag_and_plate_benchmarks_bad_input(script, args, says):
-    """``benchmarks/pufferfish_drag.py``, ``thin_plate.py`` and ``fluid_step.py --sphere``: a bad number stops with one
-    line naming the option and the value, before anything is run."""
+    """``benchmarks/pufferfish_drag.py``, ``thin_plate.py`` and ``fluid_step.py --sphere``: a bad
+    number stops with one line naming the option and the value, before anything is run."""
     _assert_benchmark_refuses(script, args, says)
