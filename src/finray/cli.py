@@ -176,8 +176,8 @@ def _cmd_plot(args) -> int:
 
 def _cmd_animate(args) -> int:
     from finray.io.plots import animate_vorticity
-    from finray.io.vtk import read_pvd, read_vti
-    from finray.runner import PVD
+    from finray.io.vtk import read_pvd, read_vti, unfold_mirrors
+    from finray.runner import PVD, RUN_JSON
 
     if args.fps < 1:
         raise FinrayError(f"--fps must be a whole number of frames per second, at least 1, got {args.fps}")
@@ -192,7 +192,12 @@ def _cmd_animate(args) -> int:
     if not files:
         raise FinrayError(f"{pvd} lists no existing snapshot")
     out = Path(args.out) if args.out else Path(args.dir) / "vorticity.gif"
-    animate_vorticity(out, [lambda p=p: read_vti(p) for p in files], fps=args.fps, vmax=args.vmax)
+    try:  # a run computed on one side of symmetry planes is shown whole
+        symmetry = (json.loads((Path(args.dir) / RUN_JSON).read_text()).get("grid") or {}).get("symmetry") or []
+    except (OSError, ValueError):
+        symmetry = []
+    read = (lambda p: unfold_mirrors(read_vti(p), symmetry)) if symmetry else read_vti
+    animate_vorticity(out, [lambda p=p: read(p) for p in files], fps=args.fps, vmax=args.vmax)
     print(f"finray: wrote {out} ({len(files)} frames)", file=sys.stderr)
     return 0
 

@@ -52,7 +52,8 @@ from finray.mbd.state import State, impose_prescribed
 
 __all__ = ["CoupledState", "CoupledInfo", "advance_configuration", "face_weights", "grid_inertia", "grid_momentum",
            "coupled_step", "run_coupled", "density_ratios", "validate_swimmer", "simulate_coupled", "fill_masks",
-           "moves_freely", "initial_fluid"]
+           "moves_freely", "initial_fluid", "check_mirror_symmetry", "mirror_signs", "mirror_vectors",
+           "mirror_matrices"]
 
 
 class _CoupledFields(NamedTuple):
@@ -145,6 +146,43 @@ def face_weights(grid: Grid, plan, bw, rho):
     return tuple((W[a], window_arms(grid, plan, bw, a, dtype=dt_)) for a in range(grid.ndim))
 
 
+def mirror_signs(d: int, axis: int) -> np.ndarray:
+    """Diagonal of the mirror ``S`` about the plane normal to ``axis`` acting on a spatial vector
+    ``[omega; v]`` (twist) or ``[M; F]`` (wrench, momentum) in world axes: ``v -> R v`` with
+    ``R = I - 2 e_a e_a^T``, and the angular part, a pseudovector, ``omega -> det(R) R omega``
+    (in 2D the scalar ``omega -> -omega``)."""
+    lin = [-1.0 if b == axis else 1.0 for b in range(d)]
+    ang = [-1.0] if d == 2 else [1.0 if b == axis else -1.0 for b in range(3)]
+    return np.array(ang + lin)
+
+
+def mirror_vectors(x, mirror, d: int):
+    """Complete window sums (..., n) of spatial vectors in world axes, taken about points on the
+    symmetry planes ``mirror`` (``(axis, side)`` pairs) over the half of each body on the grid's
+    side, with their mirror images: ``x + S x`` per plane (:func:`mirror_signs`). The components
+    the mirror reverses cancel; the others double."""
+    for a, _ in mirror:
+        x = x + x * jnp.asarray(mirror_signs(d, a), x.dtype)
+    return x
+
+
+def mirror_matrices(M, mirror, d: int):
+    """:func:`mirror_vectors` for (..., n, n) grid inertias: ``M + S M S`` per plane."""
+    for a, _ in mirror:
+        S = jnp.asarray(mirror_signs(d, a), M.dtype)
+        M = M + S[:, None] * M * S[None, :]
+    return M
+
+
+def _mirror_part(x, mirror, d: int, linear: bool):
+    """:func:`mirror_vectors` on the linear (forces, (nb, d)) or angular (moments, (nb,) in 2D,
+    (nb, 3) in 3D) part of a spatial vector alone."""
+    for a, _ in mirror:
+        S = mirror_signs(d, a)
+        x = x + x * jnp.asarray(S[-d:] if linear else (S[0] if d == 2 else S[:3]), x.dtype)
+    return x
+
+
 def _to_body_axes(model: Model, shaped, poses, mats=None, vecs=None):
     """Rotate (nb, n, n) grid inertias or (nb, n) momenta to body axes: ``G^T I G``, ``G^T h``,
     ``G = blockdiag(R, R)``; rows of the unshaped bodies are 0."""
@@ -182,14 +220,15 @@ def _arm_moments(M, r, a: int, d: int):
     return out
 
 
-def grid_inertia(model: Model, shaped: Sequence[int], grid: Grid, weights, poses):
+def grid_inertia(model: Model, shaped: Sequence[int], grid: Grid, weights, poses, mirror=()):
     """Grid inertia ``I^W_k = sum W phi^T phi`` (N, n, n), body axes about each body origin.
 
     Summed over the faces body ``k`` owns in its window, with the penalisation's weights
     ``W = rho h^d chi_face`` (:func:`face_weights`; ``methods.md`` 2.2 pitfall 1: the same weights
     as :func:`grid_momentum`); ``phi_a = [r x e_a; e_a]`` (3D) or ``[-r_y | r_x; e_a]`` (2D), ``r``
     from the body origin. The sums are taken over the marginal of ``W`` along axis ``a``
-    (:func:`_marginal`), in float64.
+    (:func:`_marginal`), in float64. ``mirror``: symmetry planes that cut the bodies (the window
+    plan's ``mirror``), whose images complete the sums (:func:`mirror_matrices`).
     """
     d, nv = grid.ndim, model.nv
     na = nv - d
@@ -214,7 +253,7 @@ def grid_inertia(model: Model, shaped: Sequence[int], grid: Grid, weights, poses
                         I[j][i] = I[j][i] + s2
     nb = len(shaped)
     mats = jnp.stack([jnp.stack([jnp.broadcast_to(jnp.asarray(x, float), (nb,)) for x in row], -1) for row in I], -2)
-    return _to_body_axes(model, shaped, poses, mats=mats)
+    return _to_body_axes(model, shaped, poses, mats=mirror_matrices(mats, mirror, d))
 
 
 def grid_momentum(model: Model, shaped: Sequence[int], grid: Grid, plan, bw, weights, u, poses):
@@ -223,7 +262,8 @@ def grid_momentum(model: Model, shaped: Sequence[int], grid: Grid, plan, bw, wei
     ``u`` a full-grid face velocity tuple (lab frame); sums over the faces each body owns in
     its window, with the weights of :func:`grid_inertia`.
     """
-    return window_momentum(model, shaped, weights, _relative(bw, window_faces(grid, plan, bw, u)), poses)
+    return window_momentum(model, shaped, weights, _relative(bw, window_faces(grid, plan, bw, u)), poses,
+                           plan.mirror)
 
 
 def _relative(bw, u_windows):
@@ -233,9 +273,10 @@ def _relative(bw, u_windows):
     return tuple(x - dfm for x, dfm in zip(u_windows, bw.deformation))
 
 
-def window_momentum(model: Model, shaped: Sequence[int], weights, rel, poses):
+def window_momentum(model: Model, shaped: Sequence[int], weights, rel, poses, mirror=()):
     """``sum W phi^T rel`` (N, n), body axes about each body origin, of per-body window
-    face fields ``rel[a]`` (each body's window, the weights of :func:`grid_inertia`)."""
+    face fields ``rel[a]`` (each body's window, the weights of :func:`grid_inertia`; ``mirror``
+    as there)."""
     d, nv = model.dim, model.nv
     na = nv - d
     axes = tuple(range(1, d + 1))
@@ -249,7 +290,7 @@ def window_momentum(model: Model, shaped: Sequence[int], weights, rel, poses):
                 H[i] = H[i] + ti[0] * jnp.sum(M * r[ti[1]].astype(float), axis=axes)
     nb = len(shaped)
     vecs = jnp.stack([jnp.broadcast_to(jnp.asarray(x, float), (nb,)) for x in H], -1)
-    return _to_body_axes(model, shaped, poses, vecs=vecs)
+    return _to_body_axes(model, shaped, poses, vecs=mirror_vectors(vecs, mirror, d))
 
 
 def density_ratios(model: Model):
@@ -305,7 +346,8 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
     bw = window_masks(grid, plan, shapes, poses, mbd.t, shift=config.mask_shift)
     un, bw = window_union(grid, plan, bw)
     weights = face_weights(grid, plan, bw, prm.rho)
-    IW = grid_inertia(model, shaped, grid, weights, poses)
+    mirror = plan.mirror
+    IW = grid_inertia(model, shaped, grid, weights, poses, mirror)
     stage_torque, stage_force, stage_impulse = [], [], []
     proj = None
     nu0 = nu_prev = mbd.velocity
@@ -317,7 +359,7 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
         # towards the projected body velocities and the divergence target of their masks
         nonlocal proj, nu_prev, qd_prev, un
         vw = window_faces(grid, plan, bw, v)  # read once: the mask momentum and the penalisation
-        h = window_momentum(model, shaped, weights, _relative(bw, vw), poses)
+        h = window_momentum(model, shaped, weights, _relative(bw, vw), poses, mirror)
         # the body velocity this stage's mask momentum refers to: the same Runge-Kutta
         # combination of the step-start and previous-stage velocities (density correction);
         # external impulses (springs, gravity, torque laws) enter each stage like a body
@@ -346,11 +388,15 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
     Fp, Fv, Mp, Mv, excess = bf[:5]
     p_def = None if bf.deformation_power_pressure is None else jnp.stack(
         [bf.deformation_power_pressure, bf.deformation_power_viscous], axis=-1)
+    if mirror:  # the bodies' mirror halves: forces as the linear, moments as the angular part
+        Fp, Fv = (_mirror_part(F, mirror, d, linear=True) for F in (Fp, Fv))
+        Mp, Mv = (_mirror_part(M, mirror, d, linear=False) for M in (Mp, Mv))
+        p_def = None if p_def is None else p_def * 2 ** len(mirror)
     # the momentum exchange the coupled dynamics feels: F_fluid = dP/dt - constraint_force per body,
     # with P the mask momentum (rigid + deformation); power.momentum_exchange_force differentiates
     P_body = jax.vmap(spatial.mv)(IW, proj.twists)
     if bw.deformation is not None:  # plus the deformation momentum of deforming bodies
-        P_body = P_body + window_momentum(model, shaped, weights, bw.deformation, poses)
+        P_body = P_body + window_momentum(model, shaped, weights, bw.deformation, poses, mirror)
     J = sum(w[i] * stage_impulse[i] for i in range(n))
     R = kin.poses[idx, :d, :d]
     na = model.nv - d
@@ -427,13 +473,15 @@ def _min_thickness(shape) -> float | None:
 
 
 def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, min_cells: float = 2.0,
-                     frame=None, windows: win.WindowPlan | None = None, mask_shift: float = 0.0):
+                     frame=None, windows: win.WindowPlan | None = None, mask_shift: float = 0.0, symmetry=()):
     """Host-side checks before a coupled run; raises :class:`ModelError` naming what is wrong.
 
     ``frame``: the frame displacement ``X_f`` (bodies are checked at their grid poses);
     ``windows``: the window plan of the run (each body must fit in its window);
     ``mask_shift`` (cells, ``StepConfig.mask_shift``): the mask is thinner by twice that, so a
-    body must be ``min_cells + 2 mask_shift`` cells thick.
+    body must be ``min_cells + 2 mask_shift`` cells thick; ``symmetry``: the symmetry planes
+    that cut the bodies (:func:`check_mirror_symmetry`; the plan's ``mirror`` when ``windows``
+    is given).
     """
     from finray.fluid.immersed import validate_bodies
 
@@ -454,6 +502,12 @@ def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, m
                 f"body {model.names[j]!r} is {th / grid.h:.2f} cells thick (thickness {th:g}, h = {grid.h:g}); "
                 f"the grid can represent at least {need:g} cells{shifted}: refine the grid or thicken the body")
     density_ratios(model)
+    mirror = win.mirror_planes(grid, symmetry)
+    if windows is not None and symmetry and tuple(windows.mirror) != mirror:
+        raise ModelError(f"the window plan's symmetry planes {list(windows.mirror)} are not the run's {list(mirror)}")
+    mirror = tuple(windows.mirror) if windows is not None else mirror
+    if mirror:
+        check_mirror_symmetry(model, shapes, grid, state, mirror, frame)
     kin = forward_kinematics(model, impose_prescribed(model, state)[0])
     poses = kin.poses if frame is None else grid_poses(model, kin.poses, frame)
     chi = body_masks(grid, shapes, poses, state.t, shift=mask_shift)
@@ -461,7 +515,7 @@ def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, m
     d = grid.ndim
     vel = tuple(jnp.zeros((len(shaped),) + grid.face_shape(a), grid.dtype) for a in range(d))
     validate_bodies(grid, immersed.Bodies(chi, vel, jnp.zeros((len(shaped), d), grid.dtype)),
-                    names=[model.names[j] for j in shaped])
+                    names=[model.names[j] for j in shaped], symmetry=mirror)
     solid = np.asarray(chi) >= 0.5
     poses_np = np.asarray(poses)
     for a_, ja in enumerate(shaped):
@@ -482,11 +536,64 @@ def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, m
                     f"{allowed / grid.h:.1f} cells of it (twice the hinge's depth in the deeper body, plus 2 cells): check the "
                     f"hinge position and the child's offset")
             raise ModelError(f"bodies {model.names[ja]!r} and {model.names[jb]!r} overlap in {n} cells at the start")
-    plan = windows if windows is not None else win.plan_windows(grid, shapes, names=model.names)
+    plan = windows if windows is not None else win.plan_windows(grid, shapes, names=model.names, symmetry=mirror)
     edge = np.asarray(window_masks(grid, plan, shapes, poses, state.t, shift=mask_shift).edge)
     for k in range(len(shaped)):
         if edge[k] > 0:
             raise ModelError(_window_message(model, grid, plan, shaped, k, "at the start"))
+
+
+_MIRROR_TIMES = (0.0, 0.137, 0.291, 0.613, 1.29, 2.71)  # offsets from the start at which the planes are checked
+
+
+def check_mirror_symmetry(model: Model, shapes: Sequence, grid: Grid, state: State, mirror, frame=None,
+                          n_points: int = 64, rtol: float = 1e-6):
+    """Check that symmetry planes may cut the bodies: every shaped body's origin lies on each
+    plane of ``mirror`` (``(axis, side)`` pairs, :func:`finray.bodies.window.mirror_planes`) and its
+    shape is symmetric about it (the signed distance at ``n_points`` points of its bounding box
+    equals that at their images, to ``rtol`` of the box's size), at the start and at the poses the
+    prescribed motions give a few moments later (offsets ``_MIRROR_TIMES`` of time); raises
+    :class:`ModelError` naming the body, the plane and the number that is off.
+
+    The coupled step then takes each body's window sums (grid inertia, mask momentum, surface
+    forces) over its half on the grid and completes them with the mirror images
+    (:func:`mirror_vectors`): exact for a flow symmetric about the plane, which the slip face
+    keeps so (its ghost cells are the mirror images, :func:`finray.fluid.grid.pad_component`).
+    Free degrees of freedom that the mirror reverses receive no load and keep no velocity."""
+    from finray.bodies.raster import _sdf
+
+    d = grid.ndim
+    rng = np.random.default_rng(0)
+    for dt_ in _MIRROR_TIMES:
+        s = impose_prescribed(model, state._replace(t=state.t + dt_))[0]
+        poses = np.array(forward_kinematics(model, s).poses, dtype=float)
+        if frame is not None:
+            poses[:, :d, d] -= np.asarray(frame, dtype=float)
+        for j, shape in enumerate(shapes):
+            if shape is None:
+                continue
+            lo, hi = (np.asarray(x, dtype=float) for x in shape.bounds())
+            size = float(np.linalg.norm(hi - lo))
+            R, p = poses[j, :d, :d], poses[j, :d, d]
+            q = lo + (hi - lo) * rng.random((n_points, d))
+            for a, side in mirror:
+                plane = grid.origin[a] + (grid.shape[a] * grid.h if side else 0.0)
+                face = f"{'xyz'[a]}{'-+'[side]}"
+                when = "at the start" if dt_ == 0 else f"at t = {float(state.t) + dt_:.4g} (its prescribed motion)"
+                if abs(p[a] - plane) > rtol * max(size, grid.h):
+                    raise ModelError(f"body {model.names[j]!r} has its origin {p[a] - plane:+.4g} off the symmetry "
+                                     f"plane {face} {when}: a body cut by a mirror plane must have its origin on it")
+                x = q @ R.T + p
+                xm = x.copy()
+                xm[:, a] = 2.0 * plane - xm[:, a]
+                qm = (xm - p) @ R
+                t = float(state.t) + dt_
+                f, fm = (np.asarray(_sdf(shape, jnp.asarray(v), t), dtype=float) for v in (q, qm))
+                off = float(np.max(np.abs(f - fm)))
+                if off > rtol * size:
+                    raise ModelError(f"body {model.names[j]!r} is not symmetric about the symmetry plane {face} {when}: "
+                                     f"its signed distance differs from its mirror image's by up to {off:.3g} "
+                                     f"(the body is {size:.3g} across)")
 
 
 def _joint_overlap(model: Model, grid: Grid, poses, parent: int, child: int, solid_a, solid_b):
@@ -581,7 +688,7 @@ def simulate_coupled(model: Model, shapes: Sequence, grid: Grid, prm: flow.FlowP
                      dt: float, n_steps: int, chunk: int = 100, config: flow.StepConfig = flow.StepConfig(),
                      fluid: flow.FlowState | None = None, callback=None, start: CoupledState | None = None,
                      follow=None, follow_time: float | None = None, windows: win.WindowPlan | None = None,
-                     follow_state: dict | None = None):
+                     follow_state: dict | None = None, symmetry=()):
     """Host loop: validate, run chunks of ``lax.scan`` steps, stop on the first non-finite step.
 
     ``callback(cs, info)`` runs after each chunk (outputs, progress). ``start``: a complete
@@ -602,6 +709,9 @@ def simulate_coupled(model: Model, shapes: Sequence, grid: Grid, prm: flow.FlowP
     swimmer back to where it started on the grid. The frame velocity is a traced leaf of
     ``prm``, so changing it does not recompile; the other axes keep ``prm``'s value.
     ``windows``: the window plan (default :func:`finray.bodies.window.plan_windows`).
+    ``symmetry``: slip faces that are mirror planes cutting the bodies, e.g. ``("z-",)``: the run
+    computes the half of a symmetric problem on the grid's side of the plane, and the bodies'
+    loads and momenta are the whole bodies' (:func:`check_mirror_symmetry`).
     Returns ``(CoupledState, list of per-chunk CoupledInfo)``.
     """
     shapes = tuple(shapes)
@@ -609,8 +719,10 @@ def simulate_coupled(model: Model, shapes: Sequence, grid: Grid, prm: flow.FlowP
     if start is not None:
         state, fluid = start.mbd, start.fluid
     frame0 = np.zeros(d) if start is None or start.frame is None else np.asarray(start.frame, dtype=float)
-    plan = windows if windows is not None else win.plan_windows(grid, shapes, lift=config.lift, names=model.names)
-    validate_swimmer(model, shapes, grid, state, frame=frame0, windows=plan, mask_shift=config.mask_shift)
+    plan = windows if windows is not None else win.plan_windows(grid, shapes, lift=config.lift, names=model.names,
+                                                                symmetry=symmetry)
+    validate_swimmer(model, shapes, grid, state, frame=frame0, windows=plan, mask_shift=config.mask_shift,
+                     symmetry=symmetry)
     if not (np.isfinite(dt) and dt > 0):
         raise ModelError(f"time step must be positive, got {dt}")
     dt_adv, dt_visc = (float(x) for x in flow._dt_limits(

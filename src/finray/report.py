@@ -37,9 +37,19 @@ class RunFolder:
     def steps_done(self) -> int:
         return len(self.table["t"]) if "t" in self.table else 0
 
+    @property
+    def symmetry(self) -> list:
+        """The symmetry planes of the run's grid (face names, ``run.json``'s ``grid.symmetry``)."""
+        return list((self.meta.get("grid") or {}).get("symmetry") or [])
+
+    def read_snapshot(self, path: Path) -> vtk.ImageData:
+        """A field snapshot of the run, unfolded across its symmetry planes (:func:`vtk.unfold_mirrors`)."""
+        img = vtk.read_vti(path)
+        return vtk.unfold_mirrors(img, self.symmetry) if self.symmetry else img
+
     def last_snapshot(self) -> vtk.ImageData | None:
         existing = [p for _, p in self.snapshots if p.exists()]
-        return vtk.read_vti(existing[-1]) if existing else None
+        return self.read_snapshot(existing[-1]) if existing else None
 
 
 def read_timeseries(path: Path) -> dict[str, np.ndarray]:
@@ -143,7 +153,7 @@ def vorticity_animation(run: RunFolder, vmax: float = 5.0, length_unit: str = "a
     files = [p for _, p in run.snapshots if p.exists()]
     if len(files) < 2:
         return []
-    return [animate_vorticity(run.path / "vorticity.gif", [lambda p=p: vtk.read_vti(p) for p in files],
+    return [animate_vorticity(run.path / "vorticity.gif", [lambda p=p: run.read_snapshot(p) for p in files],
                               vmax=vmax, length_unit=length_unit)]
 
 

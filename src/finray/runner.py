@@ -551,7 +551,8 @@ class _Run:
                 with _stop_on_signals(self.flag, self.verbose):
                     coupling.simulate_coupled(s.model, s.shapes, s.grid, s.flow, s.state, s.dt, s.n_steps - self.step,
                                               chunk=s.chunk, config=s.config, callback=self.after_chunk, start=cs,
-                                              follow=s.follow, follow_time=s.period, follow_state=self.follow_state)
+                                              follow=s.follow, follow_time=s.period, follow_state=self.follow_state,
+                                              symmetry=s.symmetry)
         except _Stop:
             self.progress.close()
             how = signal.Signals(self.flag.signum).name if self.flag.signum else "request"
@@ -668,7 +669,8 @@ def run_setup(setup: CoupledSetup, out_dir: Path, *, progress: bool = True, chec
     meta = {**metadata, "finray_version": finray.__version__, "device": _device(), "name": setup.name,
             "dt": setup.dt, "n_steps": setup.n_steps, "chunk": setup.chunk, "t_start": float(np.asarray(setup.state.t)),
             "t_end": setup.t_end, "period": setup.period, "body_length": setup.body_length,
-            "grid": {"shape": list(g.shape), "h": g.h, "origin": list(g.origin), "dtype": str(g.dtype)},
+            "grid": {"shape": list(g.shape), "h": g.h, "origin": list(g.origin), "dtype": str(g.dtype),
+                     "symmetry": [f if isinstance(f, str) else f"{'xyz'[f[0]]}{'-+'[f[1]]}" for f in setup.symmetry]},
             "options": {"checkpoint_every": int(checkpoint_every), "checkpoint_seconds": float(checkpoint_seconds),
                         "snapshots": int(snapshots), "period_snapshots": int(period_snapshots)},
             "files": {"timeseries": TIMESERIES, "timeseries_h5": TIMESERIES_H5, "checkpoint": CHECKPOINT,

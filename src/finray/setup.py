@@ -25,7 +25,9 @@ class CoupledSetup:
     ``shapes[j]`` is body ``j``'s signed-distance shape in its own frame (``None``:
     the fluid does not see the body). ``period`` is the gait period (None for a
     run without one), ``body_length`` the length used for speeds in body lengths.
-    ``follow[a]``: the fluid frame follows the swimmer along axis ``a``.
+    ``follow[a]``: the fluid frame follows the swimmer along axis ``a``; ``symmetry``: slip faces
+    that are mirror planes cutting the bodies (``("z-",)``: the grid holds the half of a problem
+    symmetric about that face; :func:`finray.coupling.check_mirror_symmetry`).
     ``units``: "SI" or "case" (the case's own non-dimensional units).
     ``params`` are the flat parameters the setup was built from (kept with the run
     so that it can be rebuilt, e.g. to resume). ``spec``: the validated case file it was
@@ -46,6 +48,7 @@ class CoupledSetup:
     period: float | None = None
     body_length: float = 1.0
     follow: tuple[bool, ...] | None = None
+    symmetry: tuple = ()
     units: str = "SI"  # "SI" or "case" (non-dimensional): the units written with the time series
     params: dict[str, Any] = dataclasses.field(default_factory=dict)
     spec: Any = dataclasses.field(default=None, compare=False, repr=False)

@@ -255,7 +255,8 @@ def window_masks(grid: Grid, plan: win.WindowPlan, shapes: Sequence, poses, t, w
     uc = None if not deforming else _regroup(defs, plan.groups, nb)
     faces = tuple(0.5 * (chi + _shift_low(chi, a)) for a in range(d))
     dfm = None if uc is None else tuple(0.5 * (uc[:, a] + _shift_low(uc[:, a], a)) for a in range(d))
-    return BodyWindows(pl, po, chi, faces, dfm, None, None, P[:, :d, d], win.edge_max(chi))
+    return BodyWindows(pl, po, chi, faces, dfm, None, None, P[:, :d, d],
+                       win.edge_max(chi, win.edge_exempt(grid, plan, pl)))
 
 
 def deformation_world(shape, q, T, t, d: int, dtype):
@@ -483,6 +484,36 @@ def _bilinear(F, coords, shape):
     return out
 
 
+def _mirrored_sample(sample, F, coords, start, grid: Grid, mirror, pairs):
+    """``sample(F, coords)`` (window coordinates of the outer windows that start at cell ``start``)
+    with the fields continued across the symmetry planes ``mirror`` as the fluid's ghost cells
+    continue them (:func:`finray.fluid.grid.pad_component`): a sample beyond a plane is the
+    mirror image's, times the channel's parity (the pressure and ``D_bc`` with ``b, c`` both
+    normal or both tangential to the plane are even, the other ``D_bc`` odd), and between the
+    plane and the first cell centre an odd channel is interpolated towards its opposite value
+    in the ghost cell: ``(2 c + 1) f_0`` at cell coordinate ``c`` in ``[-1/2, 0)``. (Clamped
+    indices alone would give ``f_0``, which is right for the even channels only.) A sample can
+    reach below a plane's first cell centre only from a window clamped against the plane."""
+    if not mirror:
+        return sample(F, coords)
+    coords = list(coords)
+    factor = 1.0
+    for a, side in mirror:
+        N = grid.shape[a]
+        odd = np.array([0.0] + [1.0 if (b == a) != (c == a) else 0.0 for b, c in pairs])  # (channels,)
+        c = coords[a] + start[:, a, None].astype(coords[a].dtype)  # grid cell coordinates
+        if side == 1:
+            c = (N - 1) - c  # the high plane at N - 1/2: the same rule in the reflected coordinate
+        beyond = c < -0.5
+        cr = jnp.abs(c + 0.5) - 0.5  # the point's image on the grid's side of the plane
+        ramp = jnp.where(cr < 0, 2 * cr + 1, 1.0)
+        f = jnp.where(beyond, -ramp, ramp)  # the odd channels' factor
+        factor = factor * (1.0 + odd * (f[..., None] - 1.0))
+        back = cr if side == 0 else (N - 1) - cr
+        coords[a] = back - start[:, a, None].astype(back.dtype)
+    return sample(F, coords) * factor.astype(F.dtype)
+
+
 def window_surface_forces(u, p, grid: Grid, plan: win.WindowPlan, bw: BodyWindows, un: immersed.Union,
                           nu, rho=1.0, lift=(2.0, 3.0)):
     """Pressure and viscous force and moment (about each body origin) per body, in windows.
@@ -528,7 +559,8 @@ def window_surface_forces(u, p, grid: Grid, plan: win.WindowPlan, bw: BodyWindow
     ij = jnp.unravel_index(cells, plan.size)
     pos = [ij[a].astype(dt_) + (pl.start[:, a] - po.start[:, a]).astype(dt_)[:, None] for a in range(d)]
     sample = jax.vmap(partial(_bilinear, shape=plan.outer))
-    samples = [sample(F, [pos[a] + delta * n[..., a] for a in range(d)]) for delta in ls]
+    samples = [_mirrored_sample(sample, F, [pos[a] + delta * n[..., a] for a in range(d)], po.start, grid, plan.mirror,
+                                pairs) for delta in ls]
     # extrapolated to the surface: the pressure linearly through the first two samples, the
     # rate of strain quadratically through all (one weighted sum over the stacked samples, with
     # a weight table per channel, in place of one extrapolation per channel)

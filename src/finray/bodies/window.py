@@ -32,6 +32,13 @@ edge, :func:`edge_max`, which the coupled driver reports as an error); with
 accumulated into an extended buffer whose tail is folded back onto its head (about
 three extra full-grid passes per array). Window coordinates are unwrapped (continuous
 across a periodic boundary), so a body straddling it sees its own neighbourhood.
+
+A slip face named a symmetry plane (``symmetry=("z-",)``, :func:`finray.fluid.immersed.symmetry_faces`)
+may cut the bodies: each body is then the half (on the grid's side) of a body symmetric about
+the plane, with its origin on it. Its window is clamped to the grid there, the window's layer on
+that face is exempt from the edge check (:func:`edge_max`), and ``plan.mirror`` tells the
+coupled step to complete each body's window sums with their mirror images
+(:func:`finray.coupling.mirror_vectors`).
 """
 
 from __future__ import annotations
@@ -46,11 +53,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from finray.errors import ModelError
-from finray.fluid.grid import Grid, _take
+from finray.fluid.grid import FluidError, Grid, _take
 
 __all__ = ["WindowPlan", "Placement", "plan_windows", "place", "cell_coords", "face_coords", "extend", "take",
            "zeros_buffer", "add_into", "max_into", "fold_add", "fold_max", "packs", "owner_key", "maximum_into",
-           "fold_maximum", "unpack_keys", "edge_max"]
+           "fold_maximum", "unpack_keys", "edge_max", "edge_exempt", "mirror_planes"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,7 +69,8 @@ class WindowPlan:
     more cells on each side) from which the surface-force routine samples the fluid;
     ``centers``: body-frame centre of each body's bounding box; ``pad``: periodic extension
     per axis (0 unless ``wrap``); ``band``: static size of each body's interface band;
-    ``groups``: ranks of the shaped bodies with the same shape structure (evaluated together).
+    ``groups``: ranks of the shaped bodies with the same shape structure (evaluated together);
+    ``mirror``: the symmetry planes ``(axis, side)`` that cut the bodies (at most one per axis).
     """
 
     size: tuple
@@ -74,6 +82,7 @@ class WindowPlan:
     wrap: tuple
     band: int
     groups: tuple
+    mirror: tuple = ()
 
     @property
     def count(self) -> int:
@@ -107,13 +116,16 @@ def _lift_points(lift):
 
 
 def plan_windows(grid: Grid, shapes: Sequence, width: float = 1.0, lift=(2.0, 3.0),
-                 names: Sequence[str] | None = None, wrap: bool = False, band_factor: float = 1.5) -> WindowPlan:
+                 names: Sequence[str] | None = None, wrap: bool = False, band_factor: float = 1.5,
+                 symmetry=()) -> WindowPlan:
     """Static windows of the shaped bodies (``shapes[j] is None``: no window).
 
     ``width`` is the mask smoothing half-width in cells, ``lift`` the fluid-side sampling
     distances of the surface-force routine (they set the halo of the outer windows);
     ``wrap``: windows wrap around periodic axes (bodies may cross a periodic boundary);
-    ``band_factor``: safety factor on the sampled size of each body's interface band.
+    ``band_factor``: safety factor on the sampled size of each body's interface band;
+    ``symmetry``: slip faces that are mirror planes cutting the bodies (names such as ``"z-"``
+    or ``(axis, side)`` pairs; at most one per axis).
     Plans are cached on the grid, the shapes' values and the options. The plan is made on the
     host from concrete values, also when called while a caller's function is being traced
     (``jax.jit`` or ``jax.vmap`` around ``coupling.run_coupled``).
@@ -122,11 +134,13 @@ def plan_windows(grid: Grid, shapes: Sequence, width: float = 1.0, lift=(2.0, 3.
         raise ModelError("the windows are planned from concrete shapes, and these are traced (a shape "
                          "parameter under jax.grad, jit or vmap): plan them outside from concrete shapes, "
                          "windows = plan_windows(grid, shapes), and pass windows=... to the coupled run")
-    key = _plan_key(grid, shapes, (width, tuple(lift), wrap, band_factor))
+    mirror = mirror_planes(grid, symmetry)
+    key = _plan_key(grid, shapes, (width, tuple(lift), wrap, band_factor, mirror))
     if key in _PLANS:
         return _PLANS[key]
     with jax.ensure_compile_time_eval():
-        plan = _plan_windows(grid, shapes, width, lift, names, wrap, band_factor)
+        plan = dataclasses.replace(_plan_windows(grid, shapes, width, lift, names, wrap, band_factor),
+                                   mirror=mirror)
     if len(_PLANS) >= 64:
         _PLANS.pop(next(iter(_PLANS)))
     _PLANS[key] = plan
@@ -134,6 +148,24 @@ def plan_windows(grid: Grid, shapes: Sequence, width: float = 1.0, lift=(2.0, 3.
 
 
 _PLANS: dict = {}
+
+
+def mirror_planes(grid: Grid, symmetry) -> tuple:
+    """The symmetry planes of ``symmetry`` as sorted ``(axis, side)`` pairs, each a slip face
+    (:func:`finray.fluid.immersed.symmetry_faces`), at most one per axis (two parallel mirror
+    planes would make every body an infinite row of images)."""
+    from finray.fluid.immersed import symmetry_faces
+
+    try:
+        faces = tuple(sorted(symmetry_faces(grid, symmetry)))
+    except FluidError as exc:  # the same message, as a model error of the coupled run
+        raise ModelError(str(exc)) from None
+    axes = [a for a, _ in faces]
+    if len(set(axes)) != len(axes):
+        a = next(a for a in axes if axes.count(a) > 1)
+        raise ModelError(f"symmetry planes on both {'xyz'[a]} faces: a body may be cut by one mirror plane per "
+                         f"axis only")
+    return faces
 
 
 def _plan_key(grid: Grid, shapes, options):
@@ -398,12 +430,29 @@ def fold_max(buf, shape, grid: Grid):
     return buf[0], buf[1].astype(jnp.int32)
 
 
-def edge_max(w):
+def edge_max(w, exempt=None):
     """Largest value on the boundary layer of each window, (nb,) from (nb, *size) (0 when the
-    body fits in its window)."""
+    body fits in its window). ``exempt`` (nb, d, 2) bool: window faces left out (a window's layer
+    on a symmetry plane that cuts the body, :func:`edge_exempt`)."""
     m = jnp.zeros(w.shape[:1], w.dtype)
     axes = tuple(range(1, w.ndim))
     for a in axes:
         n = w.shape[a]
-        m = jnp.maximum(m, jnp.maximum(jnp.max(_take(w, a, 0, 1), axis=axes), jnp.max(_take(w, a, n - 1, n), axis=axes)))
+        for side, layer in enumerate((_take(w, a, 0, 1), _take(w, a, n - 1, n))):
+            v = jnp.max(layer, axis=axes)
+            if exempt is not None:
+                v = jnp.where(exempt[:, a - 1, side], jnp.zeros((), w.dtype), v)
+            m = jnp.maximum(m, v)
     return m
+
+
+def edge_exempt(grid: Grid, plan: WindowPlan, pl: Placement):
+    """(nb, d, 2) bool: the window faces that lie on one of ``plan.mirror``'s planes (the window
+    clamped against it), or ``None`` without mirror planes."""
+    if not plan.mirror:
+        return None
+    nb, d = pl.index.shape
+    ex = [[jnp.zeros((nb,), bool), jnp.zeros((nb,), bool)] for _ in range(d)]
+    for a, side in plan.mirror:
+        ex[a][side] = pl.index[:, a] == (0 if side == 0 else grid.shape[a] - plan.size[a])
+    return jnp.stack([jnp.stack(e, -1) for e in ex], 1)

@@ -256,8 +256,16 @@ def build_setup(spec: S.CaseSpec) -> CoupledSetup:
     config = flow.StepConfig(advection=spec.solver.advection, time_scheme=spec.solver.time_scheme,
                              mask_shift=spec.solver.mask_shift)
     follow = None if spec.domain.follow is None else tuple(spec.domain.follow)
+    symmetry = tuple(spec.domain.symmetry or ())
+    if symmetry:  # the names and faces checked here, with the field named; the bodies at the start of the run
+        from finray.bodies.window import mirror_planes
+
+        try:
+            mirror_planes(grid, symmetry)
+        except ModelError as exc:
+            raise CaseError(f"domain.symmetry = {list(symmetry)}: {exc}") from None
     params = spec.model_dump(mode="json", exclude_none=True)
     params.pop("quick", None)
     return CoupledSetup(spec.name, model, shapes, grid, prm, initial_state(model), dt=dt, n_steps=n_steps,
                         config=config, chunk=spec.time.chunk, period=spec.time.period, body_length=spec.length,
-                        follow=follow, units=spec.units, params=params, spec=spec)
+                        follow=follow, symmetry=symmetry, units=spec.units, params=params, spec=spec)

@@ -18,7 +18,7 @@ Outline (units are the case's own; the shipped cases use SI or a/theta_dot_max):
     [base]       x, y, angle (3D: x, y, z, rx, ry, rz) = "free" | "fixed" | {mode, law}
     [fluid]      density, kinematic_viscosity | reynolds{value, velocity, length}
     [domain]     size, origin | reference_at, cells_per_length | h,
-                 boundaries{x, y, z}, precision, follow
+                 boundaries{x, y, z}, precision, follow, symmetry
     [time]       period, periods | duration, steps_per_period | dt, chunk
     [solver]     advection, time_scheme
     [output]     snapshots, period_snapshots, checkpoint_every (chunks), checkpoint_seconds
@@ -475,6 +475,8 @@ class DomainSpec(Section):
     boundaries: BoundariesSpec
     precision: Literal["float32", "float64"] = "float32"
     follow: list[bool] | None = Field(None, description="per axis: the frame follows the swimmer")
+    symmetry: list[Literal["x-", "x+", "y-", "y+", "z-", "z+"]] | None = Field(
+        None, description="slip faces that are mirror planes cutting the bodies (the half of a symmetric problem)")
 
     @model_validator(mode="after")
     def _choices(self):
@@ -598,6 +600,9 @@ class CaseSpec(Section):
                 raise ValueError(f"domain.{k} = {v}: expected {d} entries (dim = {d})")
         if (dm.boundaries.z is None) != (d == 2):
             raise ValueError("domain.boundaries.z: " + ("expected for dim = 3" if d == 3 else "not used in 2D"))
+        for f in dm.symmetry or ():
+            if f[0] not in "xyz"[:d]:
+                raise ValueError(f"domain.symmetry: {f!r} is not a face in {d}D")
         return self
 
 

@@ -168,8 +168,11 @@ def validate_bodies(grid: Grid, bodies: Bodies, min_cells: float = 1.0, names=No
                     continue
                 layer = np.take(c, 0 if side == 0 else c.shape[a] - 1, axis=a)
                 if layer.max() > 0:
+                    hint = (" (if the problem is symmetric about this slip face, name it a symmetry plane: "
+                            f"symmetry=('{'xyz'[a]}{name}',), domain.symmetry in a case file)"
+                            if grid.kind(a, side) == "slip" else "")
                     raise FluidError(f"body {label} reaches the domain boundary {'xyz'[a]}{name}: "
-                                     f"it is (partly) outside the domain")
+                                     f"it is (partly) outside the domain{hint}")
         inside = np.count_nonzero(c >= 0.5) * grid.h ** grid.ndim
         band = np.count_nonzero((c > 0.02) & (c < 0.98)) * grid.h ** grid.ndim
         surface = band / (1.8 * grid.h)  # the band is ~1.8 cells wide for width = 1

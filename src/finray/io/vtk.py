@@ -22,7 +22,7 @@ import numpy as np
 
 from finray.io.output import atomic_write_text
 
-__all__ = ["write_vti", "read_vti", "write_pvd", "read_pvd", "ImageData"]
+__all__ = ["write_vti", "read_vti", "write_pvd", "read_pvd", "ImageData", "unfold_mirrors"]
 
 _VTK_TYPES = {np.dtype("float32"): "Float32", np.dtype("float64"): "Float64", np.dtype("uint8"): "UInt8",
               np.dtype("int32"): "Int32", np.dtype("int64"): "Int64"}
@@ -42,6 +42,38 @@ class ImageData:
     def coords(self, axis: int) -> np.ndarray:
         """Cell-centre coordinates along ``axis``."""
         return self.origin[axis] + self.spacing * (np.arange(self.shape[axis]) + 0.5)
+
+
+#: how a field of a snapshot changes under a mirror: "vector" (a velocity: its normal component
+#: flips), "pseudovector" (a vorticity: its tangential components flip; in 2D the one component
+#: flips); any other field is an even scalar
+_PARITY = {"velocity": "vector", "vorticity": "pseudovector"}
+
+
+def unfold_mirrors(img: ImageData, symmetry: Sequence) -> ImageData:
+    """The snapshot of a run computed on one side of symmetry planes, completed with its mirror
+    images: ``symmetry`` the planes as face names (``"z-"``) or ``(axis, side)`` pairs (the
+    ``grid.symmetry`` entry of ``run.json``). Each plane doubles the grid along its axis."""
+    d = len(img.shape)
+    origin, shape, arrays = list(img.origin), list(img.shape), dict(img.arrays)
+    for f in symmetry:
+        a, side = ("xyz".index(f[0]), 0 if f[1] == "-" else 1) if isinstance(f, str) else (int(f[0]), int(f[1]))
+        for name, x in arrays.items():
+            x = np.asarray(x)
+            image = np.flip(x, axis=a).copy()
+            kind = _PARITY.get(name, "vector" if x.ndim == d + 1 else "scalar")
+            if kind == "vector" and x.ndim == d + 1:
+                image[..., a] *= -1
+            elif kind == "pseudovector":
+                if x.ndim == d + 1:
+                    image[..., [b for b in range(x.shape[-1]) if b != a]] *= -1
+                else:
+                    image *= -1
+            arrays[name] = np.concatenate([image, x] if side == 0 else [x, image], axis=a)
+        if side == 0:
+            origin[a] -= shape[a] * img.spacing
+        shape[a] *= 2
+    return dataclasses.replace(img, origin=tuple(origin), shape=tuple(shape), arrays=arrays)
 
 
 def _encode(values: np.ndarray) -> str:
