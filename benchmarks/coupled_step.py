@@ -77,11 +77,12 @@ def best_pair(f, g, repeats=5):
     return tf, tg, ratios
 
 
-def compare(label, model, shapes, grid, steps, dt, prm=None, state=None, config=flow.StepConfig(), repeats=5):
+def compare(label, model, shapes, grid, steps, dt, prm=None, state=None, config=flow.StepConfig(), repeats=5,
+            symmetry=()):
     prm = flow.params(grid, nu=1e-3) if prm is None else prm
     fs = flow.initial_state(grid)
     cs = coupling.CoupledState(initial_state(model) if state is None else state, fs)
-    plan = win.plan_windows(grid, shapes, lift=config.lift, names=model.names)
+    plan = win.plan_windows(grid, shapes, lift=config.lift, names=model.names, symmetry=symmetry)
     # both are timed from a running state: in float32 each projection is warm-started from the
     # last pressure, and a state at rest (zero pressure) would take the start-up refinement solve
     cs = coupling.run_coupled(cs, dt, model, shapes, grid, prm, steps, config, windows=plan)[0]
@@ -126,7 +127,8 @@ def main(argv=None):
         if st is None:
             p.error(f"case {a.case!r} is not a coupled case")
         print(f"case {a.case}: {st.config.time_scheme}, dt = {st.dt:g}")
-        compare(a.case, st.model, st.shapes, st.grid, a.steps, st.dt, st.flow, st.state, st.config, a.repeats)
+        compare(a.case, st.model, st.shapes, st.grid, a.steps, st.dt, st.flow, st.state, st.config, a.repeats,
+                st.symmetry)
         return
     s = 2 if a.quick else 1
     m, sh = eel10()

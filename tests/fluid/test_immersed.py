@@ -191,6 +191,32 @@ def test_quarter_sphere_domain_equals_the_full_one():
     assert 0.5 < full["cd_mean"] < 2.0
 
 
+def test_concave_body_cut_by_a_symmetry_plane():
+    """A dumbbell (two overlapping spheres, D = 8 cells, float64) cut at its waist by the plane z = 0:
+    its surface is concave across the plane, so the lifted-surface samples of the cells next to it
+    fall below the first cell centres, where the odd rates of strain (D_xz, D_yz) must be
+    continued as the slip face's ghost cells continue them
+    (:func:`immersed.continue_across_slip_faces`). The half domain z >= 0 then gives the whole
+    domain's forces to round-off (with clamped samples the viscous drag differs by 5e-3)."""
+    def run(half):
+        # the other slip faces 5 cells or more from the body, beyond the reach of its samples
+        g = Grid((24, 20, 12 if half else 24), 0.125, [("periodic",) * 2, ("slip",) * 2, ("slip",) * 2],
+                 dtype=jnp.float64)
+        X, Y, Z = g.cell_centers()
+        zc = 0.0 if half else 1.5
+        sdf = jnp.minimum(*[jnp.sqrt((X - 1.2) ** 2 + (Y - 1.25) ** 2 + (Z - zc - s) ** 2) - 0.5 for s in (0.3, -0.3)])
+        b = immersed.make_bodies(g, [immersed.mask_from_sdf(sdf, g.h)], [g.zeros_velocity()], [(1.2, 1.25, zc)])
+        immersed.validate_bodies(g, b, symmetry=("z-",) if half else ())
+        u0 = (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1)), jnp.zeros(g.face_shape(2)))
+        return flow.run_chunk(flow.initial_state(g, u0), 0.02, g, flow.params(g, 0.02), 5, b)[1].forces
+
+    whole, half = run(False), run(True)
+    for k in ("pressure", "viscous"):
+        a, b = np.asarray(getattr(whole, k))[:, 0, :2], 2 * np.asarray(getattr(half, k))[:, 0, :2]
+        assert np.max(np.abs(a - b)) < 1e-12 * np.max(np.abs(a)), k
+    assert abs(float(np.asarray(whole.viscous)[-1, 0, 0])) > 1e-3  # a drag to compare
+
+
 def test_body_too_small_for_the_grid():
     g = _channel()
     with pytest.raises(FluidError, match="too coarse|thinner"):

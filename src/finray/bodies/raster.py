@@ -484,33 +484,18 @@ def _bilinear(F, coords, shape):
     return out
 
 
-def _mirrored_sample(sample, F, coords, start, grid: Grid, mirror, pairs):
-    """``sample(F, coords)`` (window coordinates of the outer windows that start at cell ``start``)
-    with the fields continued across the symmetry planes ``mirror`` as the fluid's ghost cells
-    continue them (:func:`finray.fluid.grid.pad_component`): a sample beyond a plane is the
-    mirror image's, times the channel's parity (the pressure and ``D_bc`` with ``b, c`` both
-    normal or both tangential to the plane are even, the other ``D_bc`` odd), and between the
-    plane and the first cell centre an odd channel is interpolated towards its opposite value
-    in the ghost cell: ``(2 c + 1) f_0`` at cell coordinate ``c`` in ``[-1/2, 0)``. (Clamped
-    indices alone would give ``f_0``, which is right for the even channels only.) A sample can
-    reach below a plane's first cell centre only from a window clamped against the plane."""
-    if not mirror:
+def _continued_sample(sample, F, coords, start, grid: Grid, pairs):
+    """``sample(F, coords)`` (window coordinates of the outer windows that start at cell ``start``,
+    (nb, d)) continued across the grid's slip faces
+    (:func:`finray.fluid.immersed.continue_across_slip_faces`): a body cut by a symmetry plane,
+    where its surface is concave across the plane (the cupped fin's), samples beyond it. The
+    channels of ``F`` are the pressure (even) and the rates of strain of ``pairs``."""
+    coords, odd = immersed.continue_across_slip_faces(
+        coords, grid, [start[:, a, None].astype(coords[a].dtype) for a in range(grid.ndim)])
+    if not odd:
         return sample(F, coords)
-    coords = list(coords)
-    factor = 1.0
-    for a, side in mirror:
-        N = grid.shape[a]
-        odd = np.array([0.0] + [1.0 if (b == a) != (c == a) else 0.0 for b, c in pairs])  # (channels,)
-        c = coords[a] + start[:, a, None].astype(coords[a].dtype)  # grid cell coordinates
-        if side == 1:
-            c = (N - 1) - c  # the high plane at N - 1/2: the same rule in the reflected coordinate
-        beyond = c < -0.5
-        cr = jnp.abs(c + 0.5) - 0.5  # the point's image on the grid's side of the plane
-        ramp = jnp.where(cr < 0, 2 * cr + 1, 1.0)
-        f = jnp.where(beyond, -ramp, ramp)  # the odd channels' factor
-        factor = factor * (1.0 + odd * (f[..., None] - 1.0))
-        back = cr if side == 0 else (N - 1) - cr
-        coords[a] = back - start[:, a, None].astype(back.dtype)
+    factor = jnp.stack([jnp.ones_like(coords[0])] + [jnp.broadcast_to(immersed.odd_factor(odd, b, c), coords[0].shape)
+                                                     for b, c in pairs], axis=-1)
     return sample(F, coords) * factor.astype(F.dtype)
 
 
@@ -559,8 +544,8 @@ def window_surface_forces(u, p, grid: Grid, plan: win.WindowPlan, bw: BodyWindow
     ij = jnp.unravel_index(cells, plan.size)
     pos = [ij[a].astype(dt_) + (pl.start[:, a] - po.start[:, a]).astype(dt_)[:, None] for a in range(d)]
     sample = jax.vmap(partial(_bilinear, shape=plan.outer))
-    samples = [_mirrored_sample(sample, F, [pos[a] + delta * n[..., a] for a in range(d)], po.start, grid, plan.mirror,
-                                pairs) for delta in ls]
+    samples = [_continued_sample(sample, F, [pos[a] + delta * n[..., a] for a in range(d)], po.start, grid, pairs)
+               for delta in ls]
     # extrapolated to the surface: the pressure linearly through the first two samples, the
     # rate of strain quadratically through all (one weighted sum over the stacked samples, with
     # a weight table per channel, in place of one extrapolation per channel)

@@ -24,6 +24,7 @@ from finray.fluid.grid import FluidError, Grid, _take, cell_average, divergence,
 
 __all__ = [
     "Bodies", "Forces", "mask_from_sdf", "rigid_velocity", "make_bodies", "validate_bodies", "symmetry_faces",
+    "continue_across_slip_faces", "odd_factor",
     "union", "penalize", "divergence_source", "surface_forces", "lift_points", "extrapolation_weights", "extrapolate_to_surface",
     "penalty_forces",
 ]
@@ -318,6 +319,46 @@ def extrapolate_to_surface(samples, lift):
     return sum(w * s for w, s in zip(extrapolation_weights(lift), samples))
 
 
+def continue_across_slip_faces(coords, grid: Grid, start=None):
+    """Sample coordinates continued across the slip faces as the fluid's ghost cells continue
+    the fields there (:func:`finray.fluid.grid.pad_component`: a slip face is a mirror plane).
+
+    ``coords``: one array per axis of cell-index coordinates (cell ``j``'s centre at ``j``) on
+    ``grid``, or on windows of it whose first cells are ``start`` (d arrays broadcastable
+    against ``coords``). A point beyond a slip face is moved to its image, and ``odd[a]`` is the
+    factor by which a field odd under the mirror normal to axis ``a`` (the rates of strain
+    ``D_bc`` with exactly one of ``b, c`` equal to ``a``) must be multiplied after a sample
+    with clamped indices: ``-1`` at an image, and between the face and the first cell centre
+    (cell coordinate ``c`` in ``[-1/2, 0)``) the interpolation towards the opposite value in the
+    ghost cell, ``2 c + 1``. Even fields (the pressure, the other ``D_bc``) need no factor.
+    Only a body cut by a symmetry plane is sampled there (:func:`symmetry_faces`; the others
+    keep off every bounded face)."""
+    coords, odd = list(coords), {}
+    for a in range(grid.ndim):
+        for side in (0, 1):
+            if grid.kind(a, side) != "slip":
+                continue
+            N = grid.shape[a]
+            off = 0 if start is None else start[a]
+            c = coords[a] + off
+            if side == 1:
+                c = (N - 1) - c  # the high face at N - 1/2: the same rule in the reflected coordinate
+            cr = jnp.abs(c + 0.5) - 0.5  # the point's image on the grid's side of the face
+            ramp = jnp.where(cr < 0, 2 * cr + 1, 1.0)
+            odd[a] = odd.get(a, 1.0) * jnp.where(c < -0.5, -ramp, ramp)
+            coords[a] = (cr if side == 0 else (N - 1) - cr) - off
+    return coords, odd
+
+
+def odd_factor(odd: dict, b: int, c: int):
+    """The factor of :func:`continue_across_slip_faces` for the rate of strain ``D_bc``."""
+    f = 1.0
+    for a, x in odd.items():
+        if (b == a) != (c == a):
+            f = f * x
+    return f
+
+
 def surface_forces(u, p, bodies: Bodies, un: Union, grid: Grid, nu, rho=1.0, lift=(2.0, 3.0)):
     """Pressure and viscous force and moment per body from the surface-stress integral.
 
@@ -345,10 +386,11 @@ def surface_forces(u, p, bodies: Bodies, un: Union, grid: Grid, nu, rho=1.0, lif
     idx = jnp.meshgrid(*[jnp.arange(s, dtype=u[0].dtype) for s in grid.shape], indexing="ij")
 
     def sample(delta):
-        """Pressure and strain rate at ``delta`` cells along the normal from every cell."""
-        coords = [idx[a] + delta * n[..., a] for a in range(d)]
+        """Pressure and strain rate at ``delta`` cells along the normal from every cell (continued
+        across the slip faces, which a body cut by a symmetry plane samples beyond)."""
+        coords, odd = continue_across_slip_faces([idx[a] + delta * n[..., a] for a in range(d)], grid)
         at = lambda f: map_coordinates(f, coords, order=1, mode="nearest")  # noqa: E731
-        Ds = {(a, b): at(D[a, b]) for a in range(d) for b in range(a, d)}  # D is symmetric
+        Ds = {(a, b): at(D[a, b]) * odd_factor(odd, a, b) for a in range(d) for b in range(a, d)}  # D is symmetric
         return at(p), jnp.stack([jnp.stack([Ds[min(a, b), max(a, b)] for b in range(d)]) for a in range(d)])
 
     samples = [sample(delta) for delta in ls]
