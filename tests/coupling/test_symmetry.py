@@ -132,3 +132,42 @@ def test_snapshot_is_unfolded_across_the_plane():
     high = unfold_mirrors(img, [(1, 1)])
     assert high.shape == (2, 6, 2) and high.origin == img.origin
     assert np.allclose(high.arrays["velocity"][:, 3], vel[:, 2] * [1, -1, 1])
+
+
+def test_free_swimmer_on_half_a_domain_moves_as_on_the_whole_one():
+    """A self-propelled body with a beating fin-ray caudal fin (case 3's law, even in the ray angle),
+    every base degree of freedom free, symmetric about z = 0: on the half z >= 0 the mirror-completed grid inertia and
+    mask momentum give the tree the whole domain's velocities (float64, round-off). The degrees of
+    freedom the mirror reverses (w, omega_x, omega_y) stay exactly 0 there, and are round-off on the
+    whole domain."""
+    import jax.numpy as jnp
+
+    from finray.bodies import geometry as geo
+    from finray.bodies.deform import FinRays, RayPolynomial
+    from finray.fluid import flow
+    from finray.fluid.grid import Grid
+    from finray.mbd import Body, Hinge, build_model, inertia, initial_state
+
+    deg = np.pi / 180
+    fin = FinRays(theta_chord=jnp.array([-37.5, 37.5]) * deg, chord=jnp.array([0.35, 0.35]),
+                  amplitude=RayPolynomial((16.0, -0.4677, 0.0068), degrees=True, even=True), phase=RayPolynomial((0.0,)),
+                  omega=2 * np.pi, thickness=0.25)
+    model = build_model([Body("body", inertia.ellipsoid(0.5, 0.15, 0.12, 1.0)), Body("caudal", inertia.box(.3, .1, .4, 1.))],
+                        [-1, 0], [None, Hinge.at([-0.5, 0.0, 0.0], angle=np.pi, mode="fixed")], dim=3)
+    shapes = (geo.Ellipsoid(0.5, 0.15, 0.12), fin)
+    n = 12
+    runs = {}
+    for half in (False, True):
+        nz = 9 if half else 18
+        grid = Grid((3 * n, 18, nz), 1 / n, [("periodic",) * 2, ("periodic",) * 2, ("slip",) * 2],
+                    origin=(-1.5, -0.75, 0.0 if half else -0.75), dtype=jnp.float64)
+        runs[half] = coupling.simulate_coupled(model, shapes, grid, flow.params(grid, nu=0.01), initial_state(model),
+                                               0.01, 8, chunk=8, symmetry=("z-",) if half else ())
+    (cw, [iw]), (ch, [ih]) = runs[False], runs[True]
+    vw, vh = np.asarray(iw.state.velocity), np.asarray(ih.state.velocity)  # (steps, [omega; v])
+    moving = [2, 3, 4]  # omega_z, u, v
+    assert np.max(np.abs(vw[:, moving])) > 1e-4  # the fin has set the body moving
+    assert np.max(np.abs(vw - vh)) < 1e-12 * np.max(np.abs(vw[:, moving]))
+    assert np.max(np.abs(vh[:, [0, 1, 5]])) == 0.0
+    assert np.max(np.abs(vw[:, [0, 1, 5]])) < 1e-12 * np.max(np.abs(vw[:, moving]))
+    assert np.max(np.abs(np.asarray(iw.torque) - np.asarray(ih.torque))) < 1e-12 * np.max(np.abs(np.asarray(iw.torque)))
