@@ -31,7 +31,8 @@ def _cupping(half: bool, **more):
 
 def _run(s, steps=None):
     return coupling.simulate_coupled(s.model, s.shapes, s.grid, s.flow, s.state, s.dt, steps or s.n_steps,
-                                     chunk=steps or s.n_steps, config=s.config, symmetry=s.symmetry)
+                                     chunk=steps or s.n_steps, config=s.config, symmetry=s.symmetry, follow=s.follow,
+                                     follow_time=s.period)
 
 
 def test_half_domain_equals_the_whole_one():
@@ -102,6 +103,7 @@ def test_symmetric_components_double_and_the_others_cancel():
      "body 'peduncle' has its origin \\+0.01 off the symmetry plane z- at the start"),
     ({"base.rx": {"mode": "prescribed", "law": {"type": "sinusoid", "amplitude": 0.1, "omega": 6.28, "phase": 0.0}}},
      ModelError, r"body 'peduncle' is not symmetric about the symmetry plane z- at t = 0.137 \(its prescribed motion\)"),
+    ({"domain.follow": [True, False, True]}, ModelError, "cannot follow the swimmer along z: that axis is normal"),
     ({"domain.symmetry": None}, FinrayError,
      r"body 'peduncle' reaches the domain boundary z-.*name it a symmetry plane: symmetry=\('z-',\)"),
 ])
