@@ -331,8 +331,9 @@ def continue_across_slip_faces(coords, grid: Grid, start=None):
     with clamped indices: ``-1`` at an image, and between the face and the first cell centre
     (cell coordinate ``c`` in ``[-1/2, 0)``) the interpolation towards the opposite value in the
     ghost cell, ``2 c + 1``. Even fields (the pressure, the other ``D_bc``) need no factor.
-    Only a body cut by a symmetry plane is sampled there (:func:`symmetry_faces`; the others
-    keep off every bounded face)."""
+    Samples reach there from a body cut by a symmetry plane (:func:`symmetry_faces`) and from
+    one within a few cells of a slip wall; in both the ghost cells' continuation is the
+    discretisation's own (clamped indices would repeat the last cell's value)."""
     coords, odd = list(coords), {}
     for a in range(grid.ndim):
         for side in (0, 1):
