@@ -31,3 +31,24 @@ def test_oscillating_cylinder_added_mass_and_damping_against_stokes():
     assert abs(r["ca_projection"] - r["ca_stokes"]) < 0.05 * r["ca_stokes"], r
     assert abs(r["cv_projection"] - r["cv_stokes"]) < 0.25 * r["cv_stokes"], r
     assert r["fit_residual_projection"] < 0.02  # the force is the linear response -a dU/dt - b U
+
+
+def test_half_box_gives_the_whole_box_forces():
+    """The in-line oscillation is symmetric about its own line: the half box y >= 0, that plane a
+    symmetry plane (2D mirror: omega -> -omega, v_y -> -v_y), gives the whole box's coefficients
+    to round-off (float64; D/8, a quarter period, far from converged on purpose: a check of the
+    mirror, not of the physics)."""
+    kw = dict(beta=10.0, kc=0.5, cells_per_d=8, box=8.0, periods=0.5, steps_per_period=100, fit_periods=0.25)
+    whole, half = oscillating_cylinder(**kw), oscillating_cylinder(half=True, **kw)
+    assert half["cells"] * 2 == whole["cells"]
+    for k in ("ca_projection", "cv_projection", "ca_surface", "cv_surface"):
+        assert abs(half[k] - whole[k]) < 1e-10 * abs(whole[k]), (k, half[k], whole[k])
+
+
+def test_half_box_needs_an_even_number_of_cells():
+    import pytest
+
+    from finray.errors import CaseError
+
+    with pytest.raises(CaseError, match="even number of cells across the box; box \\* cells_per_d = 63"):
+        oscillating_cylinder(cells_per_d=9, box=7.0, half=True)

@@ -59,8 +59,12 @@ def _fit(t, u, dudt, f):
 
 def oscillating_cylinder(beta: float = 10.0, kc: float = 0.5, cells_per_d: int = 24, box: float = 16.0,
                          periods: float = 4.0, steps_per_period: int = 400, fit_periods: float = 2.0,
-                         float64: bool = True) -> dict:
-    """Run the oscillating cylinder and compare its force with Stokes' solution (module docstring)."""
+                         float64: bool = True, half: bool = False) -> dict:
+    """Run the oscillating cylinder and compare its force with Stokes' solution (module docstring).
+
+    ``half``: compute the half ``y >= 0`` of the box, the plane of the oscillation a symmetry
+    plane (a slip face, ``simulate_coupled(symmetry=("y-",))``): the same discrete problem as
+    the whole box at half the cells (the flow of an in-line oscillation is symmetric about it)."""
     from finray import coupling
     from finray.bodies import geometry as geo
     from finray.fluid import flow
@@ -79,7 +83,16 @@ def oscillating_cylinder(beta: float = 10.0, kc: float = 0.5, cells_per_d: int =
                         law_horizon=T)
     n = int(round(box * cells_per_d))
     dtype = jnp.float64 if float64 else jnp.float32
-    grid = Grid((n, n), D / cells_per_d, [("noslip", "noslip")] * 2, origin=(-box / 2, -box / 2), dtype=dtype)
+    if half:
+        if n % 2:
+            from finray.errors import CaseError
+
+            raise CaseError(f"case 'oscillating-cylinder': half = true needs an even number of cells across the "
+                            f"box; box * cells_per_d = {n}")
+        grid = Grid((n, n // 2), D / cells_per_d, [("noslip", "noslip"), ("slip", "noslip")],
+                    origin=(-box / 2, 0.0), dtype=dtype)
+    else:
+        grid = Grid((n, n), D / cells_per_d, [("noslip", "noslip")] * 2, origin=(-box / 2, -box / 2), dtype=dtype)
     prm = flow.params(grid, nu=nu)
     # at least steps_per_period, and within 0.9 of the explicit viscous limit
     dt_visc = float(flow._dt_limits(flow.initial_state(grid).u, grid, prm)[1])
@@ -88,7 +101,7 @@ def oscillating_cylinder(beta: float = 10.0, kc: float = 0.5, cells_per_d: int =
     n_steps = int(round(periods * steps_per_period))
     t0 = time.perf_counter()
     cs, infos = coupling.simulate_coupled(model, (geo.Circle(D / 2),), grid, prm, initial_state(model), dt, n_steps,
-                                          chunk=min(200, n_steps))
+                                          chunk=min(200, n_steps), symmetry=("y-",) if half else ())
     wall = time.perf_counter() - t0
     t = np.concatenate([np.asarray(i.state.t) for i in infos])
     u = np.concatenate([np.asarray(i.state.velocity)[:, 1] for i in infos])
@@ -104,7 +117,7 @@ def oscillating_cylinder(beta: float = 10.0, kc: float = 0.5, cells_per_d: int =
     m = t > t[-1] - fit_periods * T + 1e-9
     md = math.pi * (D / 2) ** 2  # rho = 1
     ca_ref, cv_ref = stokes_coefficients(beta)
-    out = {"beta": beta, "kc": kc, "re": kc * beta, "cells_per_d": cells_per_d, "box": box,
+    out = {"beta": beta, "kc": kc, "re": kc * beta, "cells_per_d": cells_per_d, "box": box, "half": bool(half),
            "ca_stokes": ca_ref, "cv_stokes": cv_ref, "steps": n_steps, "dt": dt, "cells": grid.ncells,
            "max_velocity_error": float(np.max(np.abs(u - u_law))), "wall_s": wall}
     for name, force in (("surface", f_surface), ("projection", f_projection)):
@@ -119,7 +132,7 @@ def oscillating_cylinder(beta: float = 10.0, kc: float = 0.5, cells_per_d: int =
 
 
 DEFAULTS = {"beta": 10.0, "kc": 0.5, "cells_per_d": 24, "box": 16.0, "periods": 4.0, "steps_per_period": 400,
-            "float64": True}
+            "float64": True, "half": False}
 QUICK = {"cells_per_d": 12, "box": 12.0, "periods": 3.0, "steps_per_period": 200}
 
 
