@@ -177,7 +177,7 @@ def _cmd_plot(args) -> int:
 def _cmd_animate(args) -> int:
     from finray.io.plots import animate_vorticity
     from finray.io.vtk import read_pvd, read_vti, unfold_mirrors
-    from finray.runner import PVD, RUN_JSON
+    from finray.runner import PVD, read_run
 
     if args.fps < 1:
         raise FinrayError(f"--fps must be a whole number of frames per second, at least 1, got {args.fps}")
@@ -193,8 +193,8 @@ def _cmd_animate(args) -> int:
         raise FinrayError(f"{pvd} lists no existing snapshot")
     out = Path(args.out) if args.out else Path(args.dir) / "vorticity.gif"
     try:  # a run computed on one side of symmetry planes is shown whole
-        symmetry = (json.loads((Path(args.dir) / RUN_JSON).read_text()).get("grid") or {}).get("symmetry") or []
-    except (OSError, ValueError):
+        symmetry = (read_run(Path(args.dir)).get("grid") or {}).get("symmetry") or []
+    except (FinrayError, OSError, ValueError):  # no or an unreadable run.json: the snapshots as they are
         symmetry = []
     read = (lambda p: unfold_mirrors(read_vti(p), symmetry)) if symmetry else read_vti
     animate_vorticity(out, [lambda p=p: read(p) for p in files], fps=args.fps, vmax=args.vmax)

@@ -174,13 +174,12 @@ def mirror_matrices(M, mirror, d: int):
     return M
 
 
-def _mirror_part(x, mirror, d: int, linear: bool):
-    """:func:`mirror_vectors` on the linear (forces, (nb, d)) or angular (moments, (nb,) in 2D,
-    (nb, 3) in 3D) part of a spatial vector alone."""
-    for a, _ in mirror:
-        S = mirror_signs(d, a)
-        x = x + x * jnp.asarray(S[-d:] if linear else (S[0] if d == 2 else S[:3]), x.dtype)
-    return x
+def _mirror_wrench(M, F, mirror, d: int):
+    """:func:`mirror_vectors` of the wrenches ``[M; F]`` of moments ``M`` ((nb,) in 2D, (nb, 3) in
+    3D) and forces ``F`` (nb, d); returns ``(M, F)`` in the same shapes."""
+    nb = F.shape[0]
+    W = mirror_vectors(jnp.concatenate([M.reshape(nb, -1), F], axis=-1), mirror, d)
+    return W[:, :-d].reshape(M.shape), W[:, -d:]
 
 
 def _to_body_axes(model: Model, shaped, poses, mats=None, vecs=None):
@@ -388,9 +387,8 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
     Fp, Fv, Mp, Mv, excess = bf[:5]
     p_def = None if bf.deformation_power_pressure is None else jnp.stack(
         [bf.deformation_power_pressure, bf.deformation_power_viscous], axis=-1)
-    if mirror:  # the bodies' mirror halves: forces as the linear, moments as the angular part
-        Fp, Fv = (_mirror_part(F, mirror, d, linear=True) for F in (Fp, Fv))
-        Mp, Mv = (_mirror_part(M, mirror, d, linear=False) for M in (Mp, Mv))
+    if mirror:  # the bodies' mirror halves: each (moment, force) pair completed as a wrench [M; F]
+        (Mp, Fp), (Mv, Fv) = (_mirror_wrench(M, F, mirror, d) for M, F in ((Mp, Fp), (Mv, Fv)))
         p_def = None if p_def is None else p_def * 2 ** len(mirror)
     # the momentum exchange the coupled dynamics feels: F_fluid = dP/dt - constraint_force per body,
     # with P the mask momentum (rigid + deformation); power.momentum_exchange_force differentiates
