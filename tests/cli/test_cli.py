@@ -166,6 +166,7 @@ def _assert_benchmark_refuses(script, args, says):
     ("fluid_step.py", ["--sphere", "10", "--sphere-domain", "4", "6"], "need X0 >= 1, LX >= X0 + 2 and LYZ >= 1.5"),
     ("fluid_step.py", ["--sphere", "10", "--sphere-t-end", "0"], "--sphere-t-end must be positive, got 0"),
     ("fluid_step.py", ["--quarter"], "--quarter, --sphere-domain, --sphere-upstream and --sphere-t-end go with --sphere"),
+    ("oscillating_cylinder.py", ["--res", "24", "2", "--half"], "--res: cells per diameter must be at least 4, got [24, 2]"),
 ])
 def test_drag_and_plate_benchmarks_bad_input(script, args, says):
     """``benchmarks/pufferfish_drag.py``, ``thin_plate.py`` and ``fluid_step.py --sphere``: a bad
