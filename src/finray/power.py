@@ -440,7 +440,8 @@ class FluidEnergy(NamedTuple):
     total_kinetic: object
 
 
-def fluid_energy(model: Model, shapes: Sequence, grid, cs, prm, mask_shift: float = 0.0) -> FluidEnergy:
+def fluid_energy(model: Model, shapes: Sequence, grid, cs, prm, mask_shift: float = 0.0,
+                 symmetry=()) -> FluidEnergy:
     """:class:`FluidEnergy` of a :class:`~finray.coupling.CoupledState` (jit-able).
 
     The union mask is rebuilt at the tree's configuration (grid coordinates: the lab poses
@@ -448,8 +449,11 @@ def fluid_energy(model: Model, shapes: Sequence, grid, cs, prm, mask_shift: floa
     with resting walls; open boundaries carry energy fluxes that are not counted):
     ``-P_h = dE_fluid/dt + eps`` (Batchelor 1967, eq. 3.4.5, with the body surface as the
     moving boundary that does the work). ``mask_shift``: the run's ``StepConfig.mask_shift``.
+    ``symmetry``: the run's symmetry planes (``simulate_coupled(symmetry=...)``); the grid then
+    holds ``1 / 2^m`` of the problem, and the energies returned are the whole problem's.
     """
     from finray.bodies.raster import body_masks, union_of
+    from finray.bodies.window import mirror_planes
     from finray.fluid import diagnostics
 
     d = model.dim
@@ -460,9 +464,10 @@ def fluid_energy(model: Model, shapes: Sequence, grid, cs, prm, mask_shift: floa
         poses = poses.at[:, :d, d].add(-jnp.asarray(frame, poses.dtype))
     un = union_of(grid, body_masks(grid, shapes, poses, cs.mbd.t, shift=mask_shift))
     u = cs.fluid.u
-    return FluidEnergy(prm.rho * diagnostics.kinetic_energy(u, grid, un.chi_face),
-                       prm.rho * diagnostics.viscous_dissipation(u, grid, prm.nu, un.chi),
-                       prm.rho * diagnostics.kinetic_energy(u, grid))
+    whole = prm.rho * 2.0 ** len(mirror_planes(grid, symmetry))
+    return FluidEnergy(whole * diagnostics.kinetic_energy(u, grid, un.chi_face),
+                       whole * diagnostics.viscous_dissipation(u, grid, prm.nu, un.chi),
+                       whole * diagnostics.kinetic_energy(u, grid))
 
 
 def fluid_power(energy: FluidEnergy, t, t_start: float, t_end: float) -> dict:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from finray import coupling
+from finray import coupling, power
 from finray.casefile import load_setup, shipped_case_text
 from finray.errors import CaseError, FinrayError, ModelError
 from finray.io.vtk import ImageData, unfold_mirrors
@@ -62,6 +62,13 @@ def test_half_domain_equals_the_whole_one():
         assert rel(uw[:, :, uw.shape[2] - uh.shape[2]:], uh) < 1e-12, a
     assert rel(np.asarray(cw.fluid.p)[:, :, nz:] - np.asarray(cw.fluid.p)[:, :, nz:].mean(),
                np.asarray(ch.fluid.p) - np.asarray(ch.fluid.p).mean()) < 1e-10
+    # the fluid's energy budget of the half domain is the whole problem's (power.fluid_energy)
+    ew = power.fluid_energy(whole.model, whole.shapes, whole.grid, cw, whole.flow)
+    eh = power.fluid_energy(half.model, half.shapes, half.grid, ch, half.flow, symmetry=half.symmetry)
+    eh1 = power.fluid_energy(half.model, half.shapes, half.grid, ch, half.flow)
+    for k in ("kinetic", "dissipation", "total_kinetic"):
+        assert rel(getattr(ew, k), getattr(eh, k)) < 1e-12, k
+        assert abs(float(getattr(eh1, k)) / float(getattr(ew, k)) - 0.5) < 1e-12, k
 
 
 @pytest.mark.parametrize("d", [2, 3])
