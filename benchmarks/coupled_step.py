@@ -12,6 +12,12 @@ and the static interface band are printed.
 Run: ``python benchmarks/coupled_step.py [--quick]``.
 Aim (issue 4): coupled step at most 1.3x the bare fluid step for a 10-body swimmer.
 
+``--profile`` adds, for each set-up, the op time per step of the two compiled chunks by stage
+(fluid, masks and windows, coupling sums, multibody, surface forces) and the finray functions
+whose operations take most of the coupled chunk's time (``benchmarks/_profile.py``: the XLA
+operations of a ``jax.profiler`` trace attributed to the source that made them; operations run
+side by side on several cores are summed, so the totals can exceed the wall time).
+
 ``--case NAME [--set key=value ...]`` compares instead on a shipped case's own grid, bodies,
 boundary conditions and step options (its default resolution unless ``--set`` says
 otherwise, e.g. ``--case pufferfish``): there the windows cover a smaller part of the grid
@@ -24,6 +30,7 @@ import argparse
 import math
 import os
 import platform
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -38,6 +45,9 @@ from finray.fluid.grid import Grid
 from finray.fluid.validation import best_time
 from finray.mbd import Body, Hinge, build_model, inertia, initial_state
 from finray.mbd.motion import MidlineHingeAngle
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _profile import ProfileUnavailable, op_time_by_source  # noqa: E402
 
 
 def eel10():
@@ -78,7 +88,7 @@ def best_pair(f, g, repeats=5):
 
 
 def compare(label, model, shapes, grid, steps, dt, prm=None, state=None, config=flow.StepConfig(), repeats=5,
-            symmetry=()):
+            symmetry=(), profile=False):
     prm = flow.params(grid, nu=1e-3) if prm is None else prm
     fs = flow.initial_state(grid)
     cs = coupling.CoupledState(initial_state(model) if state is None else state, fs)
@@ -98,6 +108,28 @@ def compare(label, model, shapes, grid, steps, dt, prm=None, state=None, config=
           f"({t_c / steps / nc * 1e9:.0f} ns/cell/step), bare fluid {t_f / steps * 1e3:.2f} ms/step "
           f"({t_f / steps / nc * 1e9:.0f} ns/cell/step); ratio {t_c / t_f:.2f}x "
           f"(of the best times; pair by pair, median {median:.2f}x, {r[0]:.2f}-{r[-1]:.2f}x over {len(r)} pairs)")
+    if profile:
+        show_profile(label, lambda c: coupling.run_coupled(c, dt, model, shapes, grid, prm, steps, config,
+                                                           windows=plan),
+                     cs, lambda f: flow.run_chunk(f, dt, grid, prm, steps, config=config)[0].u, fs, steps)
+
+
+def show_profile(label, coupled, cs, bare, fs, steps):
+    """Op time per step by stage of the coupled and the bare chunk, and the coupled chunk's
+    largest finray functions (``_profile.op_time_by_source``)."""
+    try:
+        pc, pb = op_time_by_source(coupled, cs, steps), op_time_by_source(bare, fs, steps)
+    except ProfileUnavailable as e:
+        print(f"{label}: no profile ({e})")
+        return
+    (fc, sc, wc), (fb, sb, wb) = pc, pb
+    print(f"{label}: op time per step by stage, ms (coupled / bare; wall {wc * 1e3:.2f} / {wb * 1e3:.2f} ms)")
+    for stage in sorted(set(sc) | set(sb), key=lambda k: -sc.get(k, 0.0)):
+        print(f"    {stage:48s} {sc.get(stage, 0.0) * 1e3:7.2f} / {sb.get(stage, 0.0) * 1e3:7.2f}")
+    print(f"    {'all':48s} {sum(sc.values()) * 1e3:7.2f} / {sum(sb.values()) * 1e3:7.2f}")
+    print(f"{label}: the coupled chunk's largest finray functions, ms per step (bare chunk beside)")
+    for frame, t in fc.most_common(12):
+        print(f"    {str(frame):64s} {t * 1e3:7.2f} / {fb.get(frame, 0.0) * 1e3:7.2f}")
 
 
 def main(argv=None):
@@ -107,6 +139,7 @@ def main(argv=None):
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a case parameter")
     p.add_argument("--steps", type=int, default=5, help="steps per timed chunk with --case")
     p.add_argument("--repeats", type=int, default=5, help="timed pairs (coupled, bare) per set-up")
+    p.add_argument("--profile", action="store_true", help="op time by stage and function (jax.profiler)")
     a = p.parse_args(argv)
     if a.repeats < 1:
         p.error(f"--repeats must be at least 1, got {a.repeats}")
@@ -128,15 +161,15 @@ def main(argv=None):
             p.error(f"case {a.case!r} is not a coupled case")
         print(f"case {a.case}: {st.config.time_scheme}, dt = {st.dt:g}")
         compare(a.case, st.model, st.shapes, st.grid, a.steps, st.dt, st.flow, st.state, st.config, a.repeats,
-                st.symmetry)
+                st.symmetry, a.profile)
         return
     s = 2 if a.quick else 1
     m, sh = eel10()
     g2 = Grid((512 // s, 256 // s), 2 * s / 512, [("periodic",) * 2] * 2, origin=(-0.8, -0.5))
-    compare("2D eel", m, sh, g2, 10, 1e-3, repeats=a.repeats)
+    compare("2D eel", m, sh, g2, 10, 1e-3, repeats=a.repeats, profile=a.profile)
     m3, sh3 = fin3d()
     g3 = Grid((96 // s, 48 // s, 48 // s), 2.4 * s / 96, [("periodic",) * 2] * 3, origin=(-1.6, -0.6, -0.6))
-    compare("3D fin", m3, sh3, g3, 5, 1e-3, repeats=a.repeats)
+    compare("3D fin", m3, sh3, g3, 5, 1e-3, repeats=a.repeats, profile=a.profile)
 
 
 if __name__ == "__main__":
