@@ -85,8 +85,10 @@ def _source_of_ops(text: str):
 
 
 def _module(path: str) -> str | None:
-    m = re.search(r"finray/(.*)\.py$", path)
-    return None if m is None else "finray." + m.group(1).replace("/", ".")
+    """``finray.fluid.flow`` for a path ending in ``finray/fluid/flow.py`` (the last ``finray/``)."""
+    if "finray/" not in path or not path.endswith(".py"):
+        return None
+    return "finray." + path.rsplit("finray/", 1)[1][:-3].replace("/", ".")
 
 
 def finray_frame(stack):
