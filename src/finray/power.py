@@ -456,6 +456,7 @@ def fluid_energy(model: Model, shapes: Sequence, grid, cs, prm, mask_shift: floa
     from finray.bodies.window import mirror_planes
     from finray.fluid import diagnostics
 
+    whole = prm.rho * 2.0 ** len(mirror_planes(grid, symmetry))  # the planes are checked first
     d = model.dim
     kin = forward_kinematics(model, cs.mbd)
     poses = kin.poses
@@ -464,7 +465,6 @@ def fluid_energy(model: Model, shapes: Sequence, grid, cs, prm, mask_shift: floa
         poses = poses.at[:, :d, d].add(-jnp.asarray(frame, poses.dtype))
     un = union_of(grid, body_masks(grid, shapes, poses, cs.mbd.t, shift=mask_shift))
     u = cs.fluid.u
-    whole = prm.rho * 2.0 ** len(mirror_planes(grid, symmetry))
     return FluidEnergy(whole * diagnostics.kinetic_energy(u, grid, un.chi_face),
                        whole * diagnostics.viscous_dissipation(u, grid, prm.nu, un.chi),
                        whole * diagnostics.kinetic_energy(u, grid))

@@ -71,6 +71,15 @@ def test_half_domain_equals_the_whole_one():
         assert abs(float(getattr(eh1, k)) / float(getattr(ew, k)) - 0.5) < 1e-12, k
 
 
+def test_fluid_energy_refuses_a_symmetry_plane_that_is_not_a_slip_face():
+    from finray.fluid import flow
+
+    half = _cupping(True)
+    cs = coupling.CoupledState(half.state, flow.initial_state(half.grid))
+    with pytest.raises(ModelError, match="x-"):
+        power.fluid_energy(half.model, half.shapes, half.grid, cs, half.flow, symmetry=("x-",))
+
+
 @pytest.mark.parametrize("d", [2, 3])
 def test_mirror_signs_map_a_rigid_velocity_field_to_its_image(d):
     # u(x) = v + omega x x; the image field R u(R x) is the rigid field of the twist S [omega; v]
