@@ -2,7 +2,9 @@
 fluid step on the same grid, in 2D and 3D.
 
 2D: a 10-body chain of tapered capsules (an eel of 10 segments, prescribed midline wave)
-on 512 x 256 cells; 3D: an ellipsoidal body with a deforming caudal fin on 96 x 48 x 48
+on 512 x 256 cells (2 L x 1 L at L/256), and the same eel on the proportions of the shipped
+``carling-eel`` domain, 8 L x 4 L at L/128 (1024 x 512 cells), where its windows cover a
+realistic share of the grid; 3D: an ellipsoidal body with a deforming caudal fin on 96 x 48 x 48
 cells. Times are the best of a few repeats of a jit-compiled ``lax.scan`` chunk, divided
 by the number of steps; the two are timed alternately, so that a machine shared with other
 work loads both alike, and the ratio is also given pair by pair (median and range), which a
@@ -167,6 +169,8 @@ def main(argv=None):
     m, sh = eel10()
     g2 = Grid((512 // s, 256 // s), 2 * s / 512, [("periodic",) * 2] * 2, origin=(-0.8, -0.5))
     compare("2D eel", m, sh, g2, 10, 1e-3, repeats=a.repeats, profile=a.profile)
+    g2w = Grid((1024 // s, 512 // s), 8 * s / 1024, [("periodic",) * 2] * 2, origin=(-3.0, -2.0))
+    compare("2D eel, 8 L x 4 L", m, sh, g2w, 10, 1e-3, repeats=a.repeats, profile=a.profile)
     m3, sh3 = fin3d()
     g3 = Grid((96 // s, 48 // s, 48 // s), 2.4 * s / 96, [("periodic",) * 2] * 3, origin=(-1.6, -0.6, -0.6))
     compare("3D fin", m3, sh3, g3, 5, 1e-3, repeats=a.repeats, profile=a.profile)
