@@ -42,8 +42,8 @@ def _tables(text: str):
             section = s
             continue
         m = re.match(r"^(\d+) (.*)$", s)
-        if section is None or m is None:
-            section = None if s.startswith(("%", "ROOT", "HloModule", "ENTRY")) else section
+        if section is None or m is None:  # a table ends at its first line that is not an entry
+            section = None
             continue
         i, rest = int(m.group(1)), m.group(2)
         if section == "FileNames":
@@ -133,26 +133,18 @@ def stage_of(stack) -> str:
 
 
 class Profile(NamedTuple):
-    """Op time per step (seconds) by innermost finray frame and by stage; best wall time per step."""
+    """Op time per step (seconds) by innermost finray frame and by stage."""
 
     by_frame: collections.Counter
     by_stage: collections.Counter
-    wall: float
 
 
-def op_time_by_source(fn, arg, steps: int, repeats: int = 2) -> Profile:
-    """:class:`Profile` of the compiled ``fn(arg)``, a chunk of ``steps`` steps."""
-    import time
-
+def op_time_by_source(fn, arg, steps: int) -> Profile:
+    """:class:`Profile` of the compiled ``fn(arg)``, a chunk of ``steps`` steps, traced after one
+    untraced run (the caller times the chunk: ``benchmarks/coupled_step.py``)."""
     compiled = jax.jit(fn).lower(arg).compile()
     ops = _source_of_ops(compiled.as_text())
-    for _ in range(repeats):
-        jax.block_until_ready(compiled(arg))
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(compiled(arg))
-        best = min(best, time.perf_counter() - t0)
+    jax.block_until_ready(compiled(arg))
     with tempfile.TemporaryDirectory() as tmp:
         with jax.profiler.trace(tmp, create_perfetto_trace=True):
             jax.block_until_ready(compiled(arg))
@@ -170,4 +162,4 @@ def op_time_by_source(fn, arg, steps: int, repeats: int = 2) -> Profile:
         by_stage[stage_of(ops[e["name"]])] += t
     if not by_frame:
         raise ProfileUnavailable("no event of the trace names an operation of the compiled module")
-    return Profile(by_frame, by_stage, best / steps)
+    return Profile(by_frame, by_stage)

@@ -124,8 +124,8 @@ def show_profile(label, coupled, cs, bare, fs, steps):
     except ProfileUnavailable as e:
         print(f"{label}: no profile ({e})")
         return
-    (fc, sc, wc), (fb, sb, wb) = pc, pb
-    print(f"{label}: op time per step by stage, ms (coupled / bare; wall {wc * 1e3:.2f} / {wb * 1e3:.2f} ms)")
+    (fc, sc), (fb, sb) = pc, pb
+    print(f"{label}: op time per step by stage, ms (coupled / bare)")
     for stage in sorted(set(sc) | set(sb), key=lambda k: -sc.get(k, 0.0)):
         print(f"    {stage:48s} {sc.get(stage, 0.0) * 1e3:7.2f} / {sb.get(stage, 0.0) * 1e3:7.2f}")
     print(f"    {'all':48s} {sum(sc.values()) * 1e3:7.2f} / {sum(sb.values()) * 1e3:7.2f}")

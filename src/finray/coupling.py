@@ -728,8 +728,9 @@ def simulate_coupled(model: Model, shapes: Sequence, grid: Grid, prm: flow.FlowP
     if dt > dt_visc * 1.0000001:
         raise ModelError(f"dt = {dt:.4g} exceeds the viscous stability limit {dt_visc:.4g}")
     axes = _follow_axes(follow, d)
-    if axes is not None and any(axes[a] for a, _ in plan.mirror):
-        a = next(a for a, _ in plan.mirror if axes[a])
+    normal = [a for a, _ in plan.mirror if axes is not None and axes[a]]
+    if normal:
+        a = normal[0]
         raise ModelError(f"the frame cannot follow the swimmer along {'xyz'[a]}: that axis is normal to a "
                          f"symmetry plane, which must stay where the bodies' origins are")
     if follow_time is not None and not (np.isfinite(follow_time) and follow_time > 0):
