@@ -10,7 +10,8 @@ by the number of steps; the two are timed alternately, so that a machine shared 
 work loads both alike, and the ratio is also given pair by pair (median and range), which a
 load that changes between pairs disturbs less than the ratio of the best times. Each body is
 evaluated in a window of static size around it (``finray.bodies.window``); the window size
-and the static interface band are printed.
+and the static interface band are printed, and the compiled memory of each chunk per cell
+(deterministic, unlike the times on a shared machine).
 Run: ``python benchmarks/coupled_step.py [--quick]``.
 Aim (issue 4): coupled step at most 1.3x the bare fluid step for a 10-body swimmer.
 
@@ -103,6 +104,9 @@ def compare(label, model, shapes, grid, steps, dt, prm=None, state=None, config=
                                                               windows=plan),
                                  lambda: flow.run_chunk(fs, dt, grid, prm, steps, config=config)[0].u, repeats)
     nc = grid.ncells
+    mem_c = chunk_bytes(coupling._run_chunk, cs, dt, model, shapes, grid, prm, steps, config,
+                        coupling.density_ratios(model), plan)
+    mem_f = chunk_bytes(flow.run_chunk, fs, dt, grid, prm, steps, None, config)
     r = sorted(ratios)
     median = 0.5 * (r[(len(r) - 1) // 2] + r[len(r) // 2])
     print(f"{label}: windows of {' x '.join(map(str, plan.size))} cells, band {plan.band} cells per body")
@@ -110,10 +114,24 @@ def compare(label, model, shapes, grid, steps, dt, prm=None, state=None, config=
           f"({t_c / steps / nc * 1e9:.0f} ns/cell/step), bare fluid {t_f / steps * 1e3:.2f} ms/step "
           f"({t_f / steps / nc * 1e9:.0f} ns/cell/step); ratio {t_c / t_f:.2f}x "
           f"(of the best times; pair by pair, median {median:.2f}x, {r[0]:.2f}-{r[-1]:.2f}x over {len(r)} pairs)")
+    if mem_c is not None and mem_f is not None:
+        print(f"{label}: compiled memory of a {steps}-step chunk (temporaries + arguments + outputs), coupled "
+              f"{mem_c / nc:.1f} B/cell, bare fluid {mem_f / nc:.1f} B/cell")
     if profile:
         show_profile(label, lambda c: coupling.run_coupled(c, dt, model, shapes, grid, prm, steps, config,
                                                            windows=plan),
                      cs, lambda f: flow.run_chunk(f, dt, grid, prm, steps, config=config)[0].u, fs, steps)
+
+
+def chunk_bytes(jitted, *args):
+    """Compiled buffer bytes of a jit-compiled chunk (temporaries + arguments + outputs, less
+    aliased ones; what ``finray.fluid.validation.step_cost`` counts), or None where the backend
+    gives no memory analysis."""
+    mem = jitted.lower(*args).compile().memory_analysis()
+    if mem is None:
+        return None
+    return (mem.temp_size_in_bytes + mem.argument_size_in_bytes + mem.output_size_in_bytes
+            - getattr(mem, "alias_size_in_bytes", 0))
 
 
 def show_profile(label, coupled, cs, bare, fs, steps):

@@ -106,6 +106,23 @@ def test_projection_with_target_divergence(rng):
     np.testing.assert_allclose(np.asarray(divergence(v, g)), target, atol=1e-11)
 
 
+def test_projection_takes_the_target_as_a_residual_callable(rng):
+    """A target given as ``residual(div) -> div - target`` (a source subtracted where it is
+    nonzero) projects exactly as the same target given as an array."""
+    g = Grid((16, 12), 0.1, [("noslip", "noslip"), ("periodic", "periodic")], dtype=jnp.float64)
+    target = np.zeros(g.shape)
+    target[4:9, 3:7] = rng.standard_normal((5, 4))
+    target[4:9, 3:7] -= target[4:9, 3:7].mean()
+    t = jnp.asarray(target)
+    u = random_velocity(g, rng, jnp.float64)
+    v_arr, phi_arr = pressure_projection(u, g, t)
+    v_fun, phi_fun = pressure_projection(u, g, lambda div: div.at[4:9, 3:7].add(-t[4:9, 3:7]))
+    np.testing.assert_allclose(np.asarray(divergence(v_fun, g)), target, atol=1e-11)
+    np.testing.assert_array_equal(np.asarray(phi_fun), np.asarray(phi_arr))
+    for a in range(2):
+        np.testing.assert_array_equal(np.asarray(v_fun[a]), np.asarray(v_arr[a]))
+
+
 @pytest.mark.parametrize("bcs", GRIDS_2D + GRIDS_3D)
 @pytest.mark.parametrize("dtype, tol", [(jnp.float32, 1e-5), (jnp.float64, 1e-11)])
 def test_projection_absolute_divergence_smooth_field(bcs, dtype, tol):

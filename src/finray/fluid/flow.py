@@ -38,7 +38,7 @@ from finray.fluid import immersed
 from finray.fluid.advection import SCHEMES, convective_flux
 from finray.fluid.diffusion import viscous_flux
 from finray.fluid.grid import FluidError, Grid, _take, divergence, gradient, pad_component
-from finray.fluid.poisson import pressure_projection, solve_poisson
+from finray.fluid.poisson import divergence_residual, pressure_projection, solve_poisson
 
 __all__ = [
     "FlowState", "FlowParams", "StepConfig", "StepInfo", "momentum_rhs", "projected_stages", "step", "run_chunk",
@@ -331,7 +331,7 @@ def projected_stages(u0, t0, dt, grid: Grid, prm: FlowParams, config: StepConfig
             v, target = constrain(i, v, t_i)
         v, phi = stage_projection(v, grid, target, config, i, dt, p_last, phis[-1] if phis else None)
         dv = divergence(v, grid)
-        divs.append(_max_magnitude(dv if target is None else dv - target))
+        divs.append(_max_magnitude(divergence_residual(dv, target)))
         phis.append(phi)
         t_prev = t_i
     n = len(a_s)
@@ -389,7 +389,7 @@ def _one_projection_stages(u0, t0, dt, grid: Grid, prm: FlowParams, config: Step
     else:
         v, phi = pressure_projection(v, grid, target, config.refine)
     dv = divergence(v, grid)
-    max_div = _max_magnitude(dv if target is None else dv - target)
+    max_div = _max_magnitude(divergence_residual(dv, target))
     return Stages(v, phi / dt, [0.0, 1.0], max_div)
 
 

@@ -37,7 +37,7 @@ from finray.fluid.grid import Grid, divergence, gradient
 
 __all__ = [
     "dct2", "idct2", "dst2", "idst2", "dct4", "dst4",
-    "axis_transform", "eigenvalues", "solve_poisson", "pressure_projection",
+    "axis_transform", "eigenvalues", "solve_poisson", "pressure_projection", "divergence_residual",
 ]
 
 
@@ -382,10 +382,21 @@ def solve_poisson(f: jax.Array, grid: Grid) -> jax.Array:
     return _solve_by_axes(f, grid)
 
 
+def divergence_residual(div, target):
+    """``div - target`` for a divergence target given as ``None`` (zero), a cell array or a
+    callable ``residual(div) -> div - target`` (see :func:`pressure_projection`)."""
+    if target is None:
+        return div
+    return target(div) if callable(target) else div - target
+
+
 def pressure_projection(u, grid: Grid, div_target=None, refine: int | None = None, start=None,
                         refine_if=None):
     """Project face velocities ``u`` onto ``div u = div_target`` (0 by default).
 
+    ``div_target`` is a cell array or a callable ``residual(div) -> div - target``
+    (:func:`divergence_residual`): a source that is nonzero in a few small regions (the masks of
+    immersed bodies) can then be subtracted there, in place, without a full-grid array of it.
     Solves ``laplacian(phi) = div(u) - div_target`` and returns ``(u - grad(phi), phi)``.  With the
     exact eigenvalues this leaves ``div(u_new) - div_target`` at round-off (Chorin 1968 projection on
     the MAC grid).  Boundary faces with a Neumann pressure condition keep their (prescribed) normal
@@ -410,8 +421,7 @@ def pressure_projection(u, grid: Grid, div_target=None, refine: int | None = Non
         return tuple(ua - ga for ua, ga in zip(u, gradient(dphi, grid))), phi + dphi
 
     def residual(u):
-        rhs = divergence(u, grid)
-        return rhs if div_target is None else rhs - div_target
+        return divergence_residual(divergence(u, grid), div_target)
 
     if start is None:
         u, phi = correct(u, solve_poisson(residual(u), grid), 0.0)
