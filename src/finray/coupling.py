@@ -39,8 +39,7 @@ import numpy as np
 from finray.bodies import window as win
 from finray.bodies.raster import (body_masks, divergence_target, owner_velocity, union_of, window_arms,
                                   window_divergence_residual, window_faces, window_masks, window_owned_velocity,
-                                  window_penalize, window_solid_velocity, window_surface_forces, window_union,
-                                  window_union_velocity)
+                                  window_penalize, window_solid_velocity, window_surface_forces, window_union)
 from finray.fluid import flow, immersed
 from finray.fluid.grid import Grid
 from finray.fluid.poisson import pressure_projection
@@ -373,14 +372,9 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
         # reactions otherwise), the non-fluid part of the mask momentum's change
         stage_impulse.append(jax.vmap(spatial.mv)(IW, proj.twists) - h)
         twists = jax.vmap(lambda T, v: spatial.world_axes_transform(T[:d, :d]) @ v)(kin.poses[idx], proj.twists[idx])
-        arms = [w[1] for w in weights]
-        owned = window_owned_velocity(grid, plan, bw, twists, arms)
-        # the union solid velocity on the window faces: from the owners' twists (rigid bodies),
-        # else from the full-grid field the windows make
-        us_windows = window_union_velocity(grid, plan, bw, twists, arms)
-        if us_windows is None:
-            un = un._replace(us_face=window_solid_velocity(grid, plan, bw, twists, owned=owned))
-        target = window_divergence_residual(grid, plan, bw, un, us_windows)
+        owned = window_owned_velocity(grid, plan, bw, twists, [w[1] for w in weights])
+        un = un._replace(us_face=window_solid_velocity(grid, plan, bw, twists, owned=owned))
+        target = window_divergence_residual(grid, plan, bw, un)
         return window_penalize(v, grid, plan, bw, vw, owned, dtf, config.lam), target
 
     st = flow.projected_stages(cs.fluid.u, cs.fluid.t, dtf, grid, prm, config, cs.fluid.p, constrain)

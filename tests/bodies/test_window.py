@@ -96,14 +96,6 @@ def test_windows_reproduce_the_full_grid_union_velocity_and_source(case):
         f = np.asarray(ref.chi_face[a]) > 0
         assert np.array_equal(np.asarray(un.owner_face[a])[f], np.asarray(ref.owner_face[a])[f])
         np.testing.assert_allclose(np.asarray(us[a])[f], np.asarray(us_ref[a])[f], atol=1e-12)
-    # made in the windows from the owners' twists (rigid bodies): the windows of the full-grid field
-    arms = [raster.window_arms(grid, plan, bw, a) for a in range(grid.ndim)]
-    us_win = raster.window_union_velocity(grid, plan, bw, jnp.stack([tw[j] for j in shaped]), arms)
-    if bw.deformation is None:
-        for a, x in enumerate(raster.window_faces(grid, plan, bw, us)):
-            assert np.array_equal(np.asarray(us_win[a]), np.asarray(x))
-    else:
-        assert us_win is None  # a deforming body's velocity is known only in its own window
     target = raster.window_divergence_target(grid, plan, bw, un._replace(us_face=us))
     target_ref = raster.divergence_target(grid, ref._replace(us_face=us_ref), len(shaped))
     scale = float(np.abs(np.asarray(target_ref)).max()) + 1.0
@@ -112,9 +104,6 @@ def test_windows_reproduce_the_full_grid_union_velocity_and_source(case):
     div = jnp.asarray(np.random.default_rng(2).standard_normal(grid.shape))
     residual = raster.window_divergence_residual(grid, plan, bw, un._replace(us_face=us))
     assert np.array_equal(np.asarray(residual(div)), np.asarray(div - target))
-    if us_win is not None:
-        residual = raster.window_divergence_residual(grid, plan, bw, un, us_win)
-        assert np.array_equal(np.asarray(residual(div)), np.asarray(div - target))
     # the penalisation done in the windows is the full-grid one of the union, face by face
     rng = np.random.default_rng(1)
     v = tuple(jnp.asarray(rng.standard_normal(grid.face_shape(a))) for a in range(grid.ndim))

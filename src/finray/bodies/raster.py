@@ -35,7 +35,7 @@ from finray.fluid.grid import Grid, _take, divergence, face_average
 
 __all__ = ["body_masks", "union_of", "owner_velocity", "divergence_target", "BodyWindows", "window_masks",
            "window_union", "window_arms", "window_owned_velocity", "window_solid_velocity", "window_faces",
-           "window_penalize", "window_divergence_target", "window_divergence_residual", "window_union_velocity",
+           "window_penalize", "window_divergence_target", "window_divergence_residual",
            "window_surface_forces", "BandForces"]
 
 
@@ -135,8 +135,8 @@ class BodyWindows(NamedTuple):
     ``chi`` cell masks and ``chi_face`` face masks (per component; face ``j`` is the low face of
     window cell ``j``) of each body alone; ``deformation`` the deformation velocity on the window
     faces in world axes (per component; ``None`` when no body deforms); ``own``/``own_face`` the
-    window cells and faces each body owns in the union (filled by :func:`window_union`, with
-    ``owner_face`` the union's owner of every window face, when it can give it); ``origin`` (nb, d) body origins in grid coordinates; ``edge`` (nb,) largest mask on each
+    window cells and faces each body owns in the union (filled by :func:`window_union`);
+    ``origin`` (nb, d) body origins in grid coordinates; ``edge`` (nb,) largest mask on each
     window's boundary layer (0 when the body fits in its window).
     """
 
@@ -149,9 +149,6 @@ class BodyWindows(NamedTuple):
     own_face: Any
     origin: Any
     edge: Any
-    owner_face: Any = None  # per component (nb, *window) int32: the owner of each window face in
-    #                         the union (index among the shaped bodies; -1 where no body is), set by
-    #                         window_union when no window wraps
 
 
 def _shift_low(c, a):
@@ -295,22 +292,18 @@ def window_union(grid: Grid, plan: win.WindowPlan, bw: BodyWindows):
                 kb = win.maximum_into(kb, keys[k], bw.place.index[k])
             kb = win.fold_maximum(kb, shape, grid)
             c, o = win.unpack_keys(kb, nb)  # the key's high word is the largest mask's bits
-            kw = win.take(win.extend(kb, grid, plan), plan.size, bw.place)
-            ow = None if any(plan.wrap) else jnp.where(kw > 0, win.unpack_keys(kw, nb)[1], -1)
-            return c, o, (kw == keys) & (w > 0), ow
+            return c, o, (win.take(win.extend(kb, grid, plan), plan.size, bw.place) == keys) & (w > 0)
         buf = win.zeros_buffer(shape, grid, plan, grid.dtype, channels=2)  # (value, owner)
         for k in range(nb):
             buf = win.max_into(buf, w[k], k, bw.place.index[k])
         c, o = win.fold_max(buf, shape, grid)
-        owin = win.take(win.extend(o, grid, plan), plan.size, bw.place)
-        ow = None if any(plan.wrap) else jnp.where(win.take(c, plan.size, bw.place) > 0, owin, -1)
-        return c, o, (owin == ids) & (w > 0), ow
+        return c, o, (win.take(win.extend(o, grid, plan), plan.size, bw.place) == ids) & (w > 0)
 
-    chi, owner, own, _ = union(bw.chi, grid.shape)
-    cf, of, own_face, ow = zip(*[union(bw.chi_face[a], grid.face_shape(a)) for a in range(d)])
+    chi, owner, own = union(bw.chi, grid.shape)
+    cf, of, own_face = zip(*[union(bw.chi_face[a], grid.face_shape(a)) for a in range(d)])
     us = tuple(jnp.zeros_like(c) for c in cf)
     un = immersed.Union(chi, owner, tuple(cf), us, tuple(of))
-    return un, bw._replace(own=own, own_face=tuple(own_face), owner_face=None if ow[0] is None else tuple(ow))
+    return un, bw._replace(own=own, own_face=tuple(own_face))
 
 
 def _rigid_component(a, d, r, omega, v):
@@ -345,38 +338,6 @@ def window_owned_velocity(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, twi
         if bw.deformation is not None:
             us = us + bw.deformation[a]
         out.append(jnp.where(bw.own_face[a], us, 0.0).astype(grid.dtype))
-    return tuple(out)
-
-
-def window_union_velocity(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, twists, arms):
-    """The union solid velocity on every window's faces, without the full-grid field: on a face
-    body ``j`` owns, ``j``'s rigid velocity ``v_j + omega_j x (x - p_j)``, 0 on faces no body
-    owns (a tuple per component of (nb, *window)). The owners are the union's
-    (``bw.owner_face``, :func:`window_union`), ``arms`` the :func:`window_arms` of each window in
-    the precision of the result; ``x - p_j`` on a face of window ``k`` is ``arms_k + p_k - p_j``
-    taken as ``x - p_j``, the same operations as in ``j``'s window, so the values equal
-    ``window_faces`` of :func:`window_solid_velocity` bit for bit. For rigid bodies: returns
-    ``None`` where a body deforms (its deformation velocity is known only in its own window)
-    or the union gave no owners (windows that wrap)."""
-    if bw.deformation is not None or bw.owner_face is None:
-        return None
-    d = grid.ndim
-    na = 1 if d == 2 else 3
-    out = []
-    for a in range(d):
-        o = bw.owner_face[a]
-        j = jnp.maximum(o, 0)
-        dt_ = arms[a][0].dtype
-        x = win.face_coords(grid, plan.size, bw.place, a, dtype=dt_)
-        p = bw.origin.astype(dt_)
-        r = [x[b] - p[j, b] for b in range(d)]
-        om, v = twists[j, :na], twists[j, na:]
-        if d == 2:
-            us = v[..., a] + (-om[..., 0] * r[1] if a == 0 else om[..., 0] * r[0])
-        else:
-            b, c = (a + 1) % 3, (a + 2) % 3
-            us = v[..., a] + om[..., b] * r[c] - om[..., c] * r[b]
-        out.append(jnp.where(o >= 0, us, 0.0).astype(grid.dtype))
     return tuple(out)
 
 
@@ -436,21 +397,18 @@ def window_divergence_target(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, 
     return _scatter_add(grid, plan, bw, _window_source(grid, plan, bw, un), grid.shape)
 
 
-def window_divergence_residual(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, un: immersed.Union,
-                               us_windows=None):
+def window_divergence_residual(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, un: immersed.Union):
     """The source of :func:`window_divergence_target` as the projection's callable target
     ``residual(div) -> div - source`` (:func:`finray.fluid.poisson.divergence_residual`): the
     windows' sources are subtracted from the divergence in place (when no window wraps), so the
-    step makes no full-grid array of the source, and reads and writes only the windows.
-    ``us_windows``: the union solid velocity on the window faces (:func:`window_union_velocity`)
-    in place of the windows of ``un.us_face``."""
-    neg = -_window_source(grid, plan, bw, un, us_windows)
+    step makes no full-grid array of the source, and reads and writes only the windows."""
+    neg = -_window_source(grid, plan, bw, un)
     return lambda div: _scatter_add(grid, plan, bw, neg, grid.shape, onto=div)
 
 
-def _window_source(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, un: immersed.Union, uw=None):
+def _window_source(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, un: immersed.Union):
     """Each window's source ``chi (div u_s - c_k)`` on the cells its body owns (nb, *window)."""
-    uw = window_faces(grid, plan, bw, un.us_face) if uw is None else uw
+    uw = window_faces(grid, plan, bw, un.us_face)
     dk = 0.0
     for a, x in enumerate(uw):  # the full-grid divergence's operations, in the windows
         ax, n = a + 1, x.shape[a + 1]
