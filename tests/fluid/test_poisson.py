@@ -9,7 +9,7 @@ import scipy.fft as sfft
 
 from finray.fluid import Grid, divergence, laplacian, pressure_projection, solve_poisson
 from finray.fluid import poisson
-from finray.fluid.grid import inflow
+from finray.fluid.grid import FluidError, inflow
 
 from conftest import AXIS_PAIRS, random_velocity
 
@@ -121,6 +121,19 @@ def test_projection_takes_the_target_as_a_residual_callable(rng):
     np.testing.assert_array_equal(np.asarray(phi_fun), np.asarray(phi_arr))
     for a in range(2):
         np.testing.assert_array_equal(np.asarray(v_fun[a]), np.asarray(v_arr[a]))
+
+
+@pytest.mark.parametrize("target, message", [
+    ("zero", "divergence target must be None, a callable residual(div) or an array of the cell shape (16, 12), got str"),
+    (np.zeros((12, 16)), "divergence target must be None, a callable residual(div) or an array of the cell shape "
+                         "(16, 12), got ndarray (12, 16)"),
+    (lambda div: div[:-1], "the divergence target's residual returned shape (15, 12), expected the cell shape (16, 12)"),
+])
+def test_projection_refuses_a_target_of_the_wrong_kind_or_shape(target, message, rng):
+    g = Grid((16, 12), 0.1, [("noslip", "noslip"), ("periodic", "periodic")], dtype=jnp.float64)
+    with pytest.raises(FluidError) as e:
+        pressure_projection(random_velocity(g, rng, jnp.float64), g, target)
+    assert str(e.value) == message
 
 
 @pytest.mark.parametrize("bcs", GRIDS_2D + GRIDS_3D)

@@ -33,7 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from finray.fluid.grid import Grid, divergence, gradient
+from finray.fluid.grid import FluidError, Grid, divergence, gradient
 
 __all__ = [
     "dct2", "idct2", "dst2", "idst2", "dct4", "dst4",
@@ -387,7 +387,17 @@ def divergence_residual(div, target):
     callable ``residual(div) -> div - target`` (see :func:`pressure_projection`)."""
     if target is None:
         return div
-    return target(div) if callable(target) else div - target
+    if callable(target):
+        out = target(div)
+        if jnp.shape(out) != jnp.shape(div):
+            raise FluidError(f"the divergence target's residual returned shape {jnp.shape(out)}, "
+                             f"expected the cell shape {jnp.shape(div)}")
+        return out
+    if not hasattr(target, "shape") or jnp.shape(target) != jnp.shape(div):
+        raise FluidError(f"divergence target must be None, a callable residual(div) or an array of the "
+                         f"cell shape {jnp.shape(div)}, got {type(target).__name__} "
+                         f"{getattr(target, 'shape', '')}".rstrip())
+    return div - target
 
 
 def pressure_projection(u, grid: Grid, div_target=None, refine: int | None = None, start=None,
