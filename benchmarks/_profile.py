@@ -1,6 +1,6 @@
 """Where the time of a compiled chunk goes, by the finray source that made each operation.
 
-``op_time_by_source(fn, arg, steps)`` compiles ``fn(arg)``, runs it under ``jax.profiler``
+``op_time_by_source(compiled, run, steps)`` runs a compiled chunk under ``jax.profiler``
 (a Perfetto trace, read back as JSON), and sums the duration of each executed XLA operation
 (a fusion, a copy, an FFT) under the innermost frame of its call stack that lies in a finray
 module, as the compiled module's stack-frame table records it. ``stage_of`` maps its call
@@ -139,15 +139,15 @@ class Profile(NamedTuple):
     by_stage: collections.Counter
 
 
-def op_time_by_source(fn, arg, steps: int) -> Profile:
-    """:class:`Profile` of the compiled ``fn(arg)``, a chunk of ``steps`` steps, traced after one
-    untraced run (the caller times the chunk: ``benchmarks/coupled_step.py``)."""
-    compiled = jax.jit(fn).lower(arg).compile()
+def op_time_by_source(compiled, run, steps: int) -> Profile:
+    """:class:`Profile` of a compiled chunk of ``steps`` steps (``jax.stages.Compiled``, whose
+    text names the operations), ``run()`` calling it, traced after one untraced run (the caller
+    times the chunk: ``benchmarks/coupled_step.py``)."""
     ops = _source_of_ops(compiled.as_text())
-    jax.block_until_ready(compiled(arg))
+    jax.block_until_ready(run())
     with tempfile.TemporaryDirectory() as tmp:
         with jax.profiler.trace(tmp, create_perfetto_trace=True):
-            jax.block_until_ready(compiled(arg))
+            jax.block_until_ready(run())
         found = glob.glob(f"{tmp}/**/*.trace.json.gz", recursive=True)
         if not found:
             raise ProfileUnavailable("jax.profiler wrote no Perfetto trace")

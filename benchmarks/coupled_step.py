@@ -45,7 +45,7 @@ from finray.bodies import window as win
 from finray.bodies.deform import FinRays, RayPolynomial
 from finray.fluid import flow
 from finray.fluid.grid import Grid
-from finray.fluid.validation import best_time
+from finray.fluid.validation import best_time, compiled_bytes
 from finray.mbd import Body, Hinge, build_model, inertia, initial_state
 from finray.mbd.motion import MidlineHingeAngle
 
@@ -96,17 +96,20 @@ def compare(label, model, shapes, grid, steps, dt, prm=None, state=None, config=
     fs = flow.initial_state(grid)
     cs = coupling.CoupledState(initial_state(model) if state is None else state, fs)
     plan = win.plan_windows(grid, shapes, lift=config.lift, names=model.names, symmetry=symmetry)
+    if cs.frame is None:
+        cs = cs._replace(frame=jnp.zeros((grid.ndim,)))
+    rho = coupling.density_ratios(model)
+    # each chunk compiled once: timed, and its buffers counted (compiled_bytes)
+    coupled = coupling._run_chunk.lower(cs, dt, model, shapes, grid, prm, steps, config, rho, plan).compile()
+    bare = flow.run_chunk.lower(fs, dt, grid, prm, steps, None, config).compile()
     # both are timed from a running state: in float32 each projection is warm-started from the
     # last pressure, and a state at rest (zero pressure) would take the start-up refinement solve
-    cs = coupling.run_coupled(cs, dt, model, shapes, grid, prm, steps, config, windows=plan)[0]
+    cs = coupled(cs, dt, model, shapes, grid, prm, rho)[0]
     fs = cs.fluid
-    t_c, t_f, ratios = best_pair(lambda: coupling.run_coupled(cs, dt, model, shapes, grid, prm, steps, config,
-                                                              windows=plan),
-                                 lambda: flow.run_chunk(fs, dt, grid, prm, steps, config=config)[0].u, repeats)
+    t_c, t_f, ratios = best_pair(lambda: coupled(cs, dt, model, shapes, grid, prm, rho),
+                                 lambda: bare(fs, dt, grid, prm, None)[0].u, repeats)
     nc = grid.ncells
-    mem_c = chunk_bytes(coupling._run_chunk, cs, dt, model, shapes, grid, prm, steps, config,
-                        coupling.density_ratios(model), plan)
-    mem_f = chunk_bytes(flow.run_chunk, fs, dt, grid, prm, steps, None, config)
+    mem_c, mem_f = compiled_bytes(coupled), compiled_bytes(bare)
     r = sorted(ratios)
     median = 0.5 * (r[(len(r) - 1) // 2] + r[len(r) // 2])
     print(f"{label}: windows of {' x '.join(map(str, plan.size))} cells, band {plan.band} cells per body")
@@ -118,27 +121,15 @@ def compare(label, model, shapes, grid, steps, dt, prm=None, state=None, config=
         print(f"{label}: compiled memory of a {steps}-step chunk (temporaries + arguments + outputs), coupled "
               f"{mem_c / nc:.1f} B/cell, bare fluid {mem_f / nc:.1f} B/cell")
     if profile:
-        show_profile(label, lambda c: coupling.run_coupled(c, dt, model, shapes, grid, prm, steps, config,
-                                                           windows=plan),
-                     cs, lambda f: flow.run_chunk(f, dt, grid, prm, steps, config=config)[0].u, fs, steps)
+        show_profile(label, (coupled, lambda: coupled(cs, dt, model, shapes, grid, prm, rho)),
+                     (bare, lambda: bare(fs, dt, grid, prm, None)[0].u), steps)
 
 
-def chunk_bytes(jitted, *args):
-    """Compiled buffer bytes of a jit-compiled chunk (temporaries + arguments + outputs, less
-    aliased ones; what ``finray.fluid.validation.step_cost`` counts), or None where the backend
-    gives no memory analysis."""
-    mem = jitted.lower(*args).compile().memory_analysis()
-    if mem is None:
-        return None
-    return (mem.temp_size_in_bytes + mem.argument_size_in_bytes + mem.output_size_in_bytes
-            - getattr(mem, "alias_size_in_bytes", 0))
-
-
-def show_profile(label, coupled, cs, bare, fs, steps):
-    """Op time per step by stage of the coupled and the bare chunk, and the coupled chunk's
-    largest finray functions (``_profile.op_time_by_source``)."""
+def show_profile(label, coupled, bare, steps):
+    """Op time per step by stage of the coupled and the bare chunk, each ``(compiled, run)``, and
+    the coupled chunk's largest finray functions (``_profile.op_time_by_source``)."""
     try:
-        pc, pb = op_time_by_source(coupled, cs, steps), op_time_by_source(bare, fs, steps)
+        pc, pb = op_time_by_source(*coupled, steps), op_time_by_source(*bare, steps)
     except ProfileUnavailable as e:
         print(f"{label}: no profile ({e})")
         return

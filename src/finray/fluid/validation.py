@@ -173,6 +173,16 @@ def _cost_grid(shape, bcs, dtype) -> Grid:
     return Grid(shape, 1.0 / shape[0], bcs, dtype=dtype)
 
 
+def compiled_bytes(compiled):
+    """Buffer bytes of a compiled program: temporaries + arguments + outputs, less the aliased
+    ones, or ``None`` where the backend gives no memory analysis."""
+    mem = compiled.memory_analysis()
+    if mem is None:
+        return None
+    return (mem.temp_size_in_bytes + mem.argument_size_in_bytes + mem.output_size_in_bytes
+            - getattr(mem, "alias_size_in_bytes", 0))
+
+
 def step_cost(shape, bcs=None, dtype=jnp.float32, n_steps: int = 20, repeats: int = 3,
               config: flow.StepConfig = flow.StepConfig()):
     """Nanoseconds per cell per step (RK2: two stages, each with an exact projection; in float32
@@ -185,14 +195,10 @@ def step_cost(shape, bcs=None, dtype=jnp.float32, n_steps: int = 20, repeats: in
     prm = flow.params(g, 1e-3)
     dt = 0.2 * g.h
     compiled = flow.run_chunk.lower(st, dt, g, prm, n_steps, None, config).compile()
-    mem = compiled.memory_analysis()
+    nbytes = compiled_bytes(compiled)
     st = compiled(st, dt, g, prm, None)[0]  # timed from a running state: warm starts have a pressure
     jax.block_until_ready(st)
     best = best_time(lambda: compiled(st, dt, g, prm, None), repeats)
-    nbytes = None
-    if mem is not None:
-        nbytes = (mem.temp_size_in_bytes + mem.argument_size_in_bytes + mem.output_size_in_bytes
-                  - getattr(mem, "alias_size_in_bytes", 0))
     return {"shape": list(shape), "cells": g.ncells, "refine": config.refine,
             "ns_per_cell_step": best / n_steps / g.ncells * 1e9,
             "bytes_per_cell": None if nbytes is None else nbytes / g.ncells,
