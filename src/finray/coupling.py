@@ -373,7 +373,9 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
         stage_impulse.append(jax.vmap(spatial.mv)(IW, proj.twists) - h)
         twists = jax.vmap(lambda T, v: spatial.world_axes_transform(T[:d, :d]) @ v)(kin.poses[idx], proj.twists[idx])
         owned = window_owned_velocity(grid, plan, bw, twists, [w[1] for w in weights])
-        un = un._replace(us_face=window_solid_velocity(grid, plan, bw, twists, owned=owned))
+        # the first stage places the solid velocity on zeros, later ones overwrite it in place
+        un = un._replace(us_face=window_solid_velocity(grid, plan, bw, twists, owned=owned,
+                                                       onto=un.us_face if i > 0 else None))
         target = window_divergence_residual(grid, plan, bw, un)
         return window_penalize(v, grid, plan, bw, vw, owned, dtf, config.lam), target
 

@@ -96,6 +96,14 @@ def test_windows_reproduce_the_full_grid_union_velocity_and_source(case):
         f = np.asarray(ref.chi_face[a]) > 0
         assert np.array_equal(np.asarray(un.owner_face[a])[f], np.asarray(ref.owner_face[a])[f])
         np.testing.assert_allclose(np.asarray(us[a])[f], np.asarray(us_ref[a])[f], atol=1e-12)
+    # a later Runge-Kutta stage overwrites the owned faces of the previous stage's field in place:
+    # the same field as made afresh from the new twists, with nothing left of the old ones
+    tw2 = jnp.stack([-2.0 * tw[j] + 0.1 for j in shaped])
+    fresh = raster.window_solid_velocity(grid, plan, bw, tw2)
+    over = raster.window_solid_velocity(grid, plan, bw, tw2, onto=us)
+    for a in range(grid.ndim):
+        assert np.array_equal(np.asarray(over[a]), np.asarray(fresh[a]))
+        assert not np.array_equal(np.asarray(over[a]), np.asarray(us[a]))
     target = raster.window_divergence_target(grid, plan, bw, un._replace(us_face=us))
     target_ref = raster.divergence_target(grid, ref._replace(us_face=us_ref), len(shaped))
     scale = float(np.abs(np.asarray(target_ref)).max()) + 1.0
@@ -298,10 +306,13 @@ def test_packed_owner_keys_give_the_two_channel_union(wrap):
     index = jnp.asarray([[0, 0], [30, 20] if wrap else [25, 13], [5, 3], [20, 9], [28, 2]], jnp.int32)
     two = win.zeros_buffer(grid.shape, grid, plan, jnp.float32, channels=2)
     key = win.zeros_buffer(grid.shape, grid, plan, jnp.int64)
+    # a fill below 2**32 is a key of value 0 (``window_union`` gives each key buffer its own fill)
+    key2 = win.zeros_buffer(grid.shape, grid, plan, jnp.int64, fill=2)
     val = win.zeros_buffer(grid.shape, grid, plan, jnp.float32)
     for k in range(nb):
         two = win.max_into(two, jnp.asarray(w[k]), k, index[k])
         key = win.maximum_into(key, win.owner_key(jnp.asarray(w[k]), k, nb), index[k])
+        key2 = win.maximum_into(key2, win.owner_key(jnp.asarray(w[k]), k, nb), index[k])
         val = win.maximum_into(val, jnp.asarray(w[k]), index[k])
     c2, o2 = win.fold_max(two, grid.shape, grid)
     ck, ok = win.unpack_keys(win.fold_maximum(key, grid.shape, grid), nb)
@@ -309,6 +320,9 @@ def test_packed_owner_keys_give_the_two_channel_union(wrap):
     assert ck.dtype == jnp.float32 and ok.dtype == jnp.int32
     np.testing.assert_array_equal(np.asarray(ck), np.asarray(c2))
     np.testing.assert_array_equal(np.asarray(ok), np.asarray(o2))
+    ck2, ok2 = win.unpack_keys(win.fold_maximum(key2, grid.shape, grid), nb)
+    np.testing.assert_array_equal(np.asarray(ck2), np.asarray(c2))
+    np.testing.assert_array_equal(np.asarray(ok2), np.asarray(o2))
     assert int(jnp.sum(c2 > 0)) > 300 and int(jnp.max(o2)) == nb - 1  # the windows overlap and reach
 
 

@@ -284,23 +284,26 @@ def window_union(grid: Grid, plan: win.WindowPlan, bw: BodyWindows):
     d, nb = grid.ndim, plan.count
     ids = jnp.arange(nb, dtype=jnp.int32).reshape((nb,) + (1,) * d)  # the owners' dtype (fold_max)
 
-    def union(w, shape):
+    def union(w, shape, fill):
         if win.packs(grid.dtype):  # value and owner from one buffer of int64 keys
             keys = win.owner_key(w, ids, nb)
-            kb = win.zeros_buffer(shape, grid, plan, jnp.int64)
+            kb = win.zeros_buffer(shape, grid, plan, jnp.int64, fill=fill)
             for k in range(nb):
                 kb = win.maximum_into(kb, keys[k], bw.place.index[k])
             kb = win.fold_maximum(kb, shape, grid)
             c, o = win.unpack_keys(kb, nb)  # the key's high word is the largest mask's bits
-            return c, o, (win.take(win.extend(kb, grid, plan), plan.size, bw.place) == keys) & (w > 0)
+            # ownership read from the owners, not the keys: XLA then copies no key buffer
+            return c, o, (win.take(win.extend(o, grid, plan), plan.size, bw.place) == ids) & (w > 0)
         buf = win.zeros_buffer(shape, grid, plan, grid.dtype, channels=2)  # (value, owner)
         for k in range(nb):
             buf = win.max_into(buf, w[k], k, bw.place.index[k])
         c, o = win.fold_max(buf, shape, grid)
         return c, o, (win.take(win.extend(o, grid, plan), plan.size, bw.place) == ids) & (w > 0)
 
-    chi, owner, own = union(bw.chi, grid.shape)
-    cf, of, own_face = zip(*[union(bw.chi_face[a], grid.face_shape(a)) for a in range(d)])
+    # each key buffer starts from its own key of value 0 (fills below 2**32): from one buffer of
+    # zeros XLA would copy a fresh one for each, every step
+    chi, owner, own = union(bw.chi, grid.shape, 0)
+    cf, of, own_face = zip(*[union(bw.chi_face[a], grid.face_shape(a), a + 1) for a in range(d)])
     us = tuple(jnp.zeros_like(c) for c in cf)
     un = immersed.Union(chi, owner, tuple(cf), us, tuple(of))
     return un, bw._replace(own=own, own_face=tuple(own_face))
@@ -341,19 +344,37 @@ def window_owned_velocity(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, twi
     return tuple(out)
 
 
-def window_solid_velocity(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, twists, arms=None, owned=None):
+def window_solid_velocity(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, twists, arms=None, owned=None,
+                          onto=None):
     """Union solid velocity on the faces: each owned face gets its owner's rigid velocity
     ``v_O + omega x (x - p)`` plus its deformation velocity (:func:`window_owned_velocity`,
-    or ``owned`` if given). Faces no body owns get 0 (their mask is 0)."""
+    or ``owned`` if given). Faces no body owns get 0 (their mask is 0).
+
+    ``onto``: a union solid velocity made earlier from the same windows ``bw`` (the previous
+    Runge-Kutta stage of the step): its owned faces are overwritten in place, window by window,
+    and its other faces are 0 already, so no new full-grid buffer is made (when no window
+    wraps)."""
     owned = owned if owned is not None else window_owned_velocity(grid, plan, bw, twists, arms)
-    return tuple(_scatter_add(grid, plan, bw, us, grid.face_shape(a)) for a, us in enumerate(owned))
+    if onto is None or any(plan.pad):
+        # zeros of alternating sign: XLA would make one buffer of zeros for components of the same
+        # shape and copy it for each (x + -0.0 = x, so the sums are those on +0.0)
+        return tuple(_scatter_add(grid, plan, bw, us, grid.face_shape(a), fill=-0.0 if a % 2 else 0.0)
+                     for a, us in enumerate(owned))
+    out = []
+    for a, us in enumerate(owned):
+        buf = onto[a]
+        for k in range(plan.count):
+            buf = win.select_into(buf, bw.own_face[a][k], us[k], bw.place.index[k])
+        out.append(buf)
+    return tuple(out)
 
 
-def _scatter_add(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, w, shape, onto=None):
+def _scatter_add(grid: Grid, plan: win.WindowPlan, bw: BodyWindows, w, shape, onto=None, fill=0.0):
     """``sum_k`` of the windows ``w`` (nb, *window) on the full-grid array of ``shape``
-    (``onto`` + the sum when given; added in place when the windows do not wrap)."""
+    (``onto`` + the sum when given; added in place when the windows do not wrap; otherwise
+    on a buffer of ``fill``, a zero)."""
     in_place = onto is not None and not any(plan.pad)
-    buf = onto if in_place else win.zeros_buffer(shape, grid, plan, w.dtype)
+    buf = onto if in_place else win.zeros_buffer(shape, grid, plan, w.dtype, fill=fill)
     for k in range(plan.count):
         buf = win.add_into(buf, w[k], bw.place.index[k])
     if in_place:

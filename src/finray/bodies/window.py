@@ -56,8 +56,8 @@ from finray.errors import ModelError
 from finray.fluid.grid import FluidError, Grid, _take
 
 __all__ = ["WindowPlan", "Placement", "plan_windows", "place", "cell_coords", "face_coords", "extend", "take",
-           "zeros_buffer", "add_into", "max_into", "fold_add", "fold_max", "packs", "owner_key", "maximum_into",
-           "fold_maximum", "unpack_keys", "edge_max", "edge_exempt", "mirror_planes"]
+           "zeros_buffer", "add_into", "select_into", "max_into", "fold_add", "fold_max", "packs", "owner_key",
+           "maximum_into", "fold_maximum", "unpack_keys", "edge_max", "edge_exempt", "mirror_planes"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -331,17 +331,24 @@ def take(x_ext, size, pl: Placement):
     return jax.vmap(lambda i: jax.lax.dynamic_slice(x_ext, tuple(i), tuple(size)))(pl.index)
 
 
-def zeros_buffer(shape, grid: Grid, plan: WindowPlan, dtype, channels: int | None = None):
+def zeros_buffer(shape, grid: Grid, plan: WindowPlan, dtype, channels: int | None = None, fill=0):
     """An extended accumulation buffer for a full-grid array of ``shape`` (``channels``: a
-    leading axis, 2 for the (value, owner) buffers of :func:`max_into`)."""
+    leading axis, 2 for the (value, owner) buffers of :func:`max_into`), filled with ``fill``: a
+    zero, or for :func:`owner_key` buffers any key of value 0 (below 2**32)."""
     ext = tuple(n + plan.pad[a] for a, n in enumerate(shape))
-    return jnp.zeros(ext if channels is None else (channels,) + ext, dtype)
+    return jnp.full(ext if channels is None else (channels,) + ext, fill, dtype)
 
 
 def add_into(buf, w, index):
     """``buf[window at index] += w``."""
     idx = tuple(index)
     return jax.lax.dynamic_update_slice(buf, jax.lax.dynamic_slice(buf, idx, w.shape) + w, idx)
+
+
+def select_into(buf, where, w, index):
+    """``buf[window at index] = where(where, w, buf[window])``."""
+    idx = tuple(index)
+    return jax.lax.dynamic_update_slice(buf, jnp.where(where, w, jax.lax.dynamic_slice(buf, idx, w.shape)), idx)
 
 
 def max_into(buf, w, k: int, index):
