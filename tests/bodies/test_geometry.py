@@ -98,3 +98,27 @@ def test_bad_shapes_raise():
         g.Ellipse(1.0, 0.0)
     with pytest.raises(ModelError, match="tapered capsule"):
         g.TaperedCapsule(0.1, 0.5, 0.1)
+
+
+@pytest.mark.parametrize("shape", [g.Circle(0.7), g.TaperedCapsule(0.1, 0.04, 0.0397), g.TaperedCapsule(0.3, 0.02, 0.08),
+                                   g.Box(jnp.array([1.0, 0.5])), g.Ellipse(1.0, 0.1)],
+                         ids=["circle", "capsule-eel-head", "capsule-widening", "box", "ellipse"])
+def test_bounding_ball_holds_the_shape_and_is_no_larger_than_the_box_ball(shape):
+    """Every point of the shape (sdf <= 0, sampled densely in its bounds and on its boundary
+    layer) lies in ``bounding_ball()``, which sizes the body's window; the ball is never larger
+    than the one through the corners of ``bounds()``, and is tighter for round shapes."""
+    lo, hi = (np.asarray(x) for x in shape.bounds())
+    c, R = shape.bounding_ball()
+    d = lo.size
+    pts = np.random.default_rng(5).uniform(lo, hi, size=(200_000 if d == 2 else 400_000, d))
+    inside = np.asarray(shape.sdf(jnp.asarray(pts))) <= 0
+    assert inside.sum() > 1000
+    dist = np.linalg.norm(pts[inside] - c, axis=1)
+    assert dist.max() <= R * (1 + 1e-12)
+    assert dist.max() > (0.98 if isinstance(shape, (g.Circle, g.TaperedCapsule)) else 0.6) * R  # tight
+    box_R = 0.5 * np.linalg.norm(hi - lo)
+    assert R <= box_R * (1 + 1e-12)
+    if isinstance(shape, (g.Circle, g.TaperedCapsule)):  # exact distances: a tighter ball of their own
+        assert R < 0.97 * box_R
+    else:
+        assert R == pytest.approx(box_R, rel=1e-12)

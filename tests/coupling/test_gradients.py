@@ -38,7 +38,10 @@ def _periodic_grid(nx, ny, h, origin):
 
 @functools.cache
 def _aspect5_three_link():
-    return swimmers.three_link(aspect=5.0)  # built outside any trace: the builder works on the host
+    # the builder works on the host: when first called inside a trace (a test run on its own,
+    # under jit or vmap), its jnp operations are still evaluated now, not staged
+    with jax.ensure_compile_time_eval():
+        return swimmers.three_link(aspect=5.0)
 
 
 def _three_link_motion(amplitude, remat=False):

@@ -44,6 +44,15 @@ class Shape:
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    def bounding_ball(self) -> tuple[np.ndarray, float]:
+        """A ball ``(centre, radius)`` in the shape's frame that holds the shape: by default the
+        one through the corners of :meth:`bounds`. Shapes with an exact signed distance and a
+        tighter ball override it (it sizes the body's window on the grid,
+        ``finray.bodies.window``, whose margin of cells assumes an exact distance: the ellipse's
+        first-order distance reaches further near its tips, and keeps the box's ball)."""
+        lo, hi = (np.asarray(x, dtype=float) for x in self.bounds())
+        return 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
+
     def __or__(self, other: "Shape") -> "Shape":
         return Union((self, other))
 
@@ -89,6 +98,9 @@ class Circle(Shape):
     def bounds(self):
         r = float(self.radius)
         return -np.full(2, r), np.full(2, r)
+
+    def bounding_ball(self):
+        return np.zeros(2), float(self.radius)
 
 
 @_shape
@@ -207,6 +219,11 @@ class TaperedCapsule(Shape):
     def bounds(self):
         r = max(float(self.r0), float(self.r1))
         return np.array([-float(self.r0), -r]), np.array([float(self.length) + float(self.r1), r])
+
+    def bounding_ball(self):
+        # the smallest ball holding both end circles: centred on the axis, between them
+        L, r0, r1 = float(self.length), float(self.r0), float(self.r1)
+        return np.array([0.5 * (L + r1 - r0), 0.0]), 0.5 * (L + r0 + r1)
 
 
 @_shape

@@ -67,7 +67,7 @@ class WindowPlan:
     ``size``: cells per axis of every body's window; ``half``: cells from its centre cell to
     each side (before clipping to the grid); ``outer``/``halo``: the larger windows (``halo``
     more cells on each side) from which the surface-force routine samples the fluid;
-    ``centers``: body-frame centre of each body's bounding box; ``pad``: periodic extension
+    ``centers``: body-frame centre of each body's bounding ball; ``pad``: periodic extension
     per axis (0 unless ``wrap``); ``band``: static size of each body's interface band;
     ``groups``: ranks of the shaped bodies with the same shape structure (evaluated together);
     ``mirror``: the symmetry planes ``(axis, side)`` that cut the bodies (at most one per axis).
@@ -98,6 +98,9 @@ class Placement(NamedTuple):
 
 
 def _bounding_ball(shape, where: str):
+    """``(centre, radius)`` of a ball holding ``shape`` in its frame: its ``bounding_ball()``
+    where it has one (tighter than the box's for circles and capsules), else the ball
+    through the corners of its ``bounds()``."""
     try:
         lo, hi = shape.bounds()
     except NotImplementedError:
@@ -105,7 +108,11 @@ def _bounding_ball(shape, where: str):
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
     if lo.shape != hi.shape or not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))) or np.any(hi < lo):
         raise ModelError(f"{where}: the shape's bounds() {lo.tolist()}..{hi.tolist()} are not a finite box")
-    return 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
+    ball = getattr(shape, "bounding_ball", None)
+    if ball is None:
+        return 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
+    c, R = ball()
+    return np.asarray(c, dtype=float), float(R)
 
 
 def _lift_points(lift):
