@@ -340,3 +340,34 @@ def test_band_is_counted_in_each_bodys_own_window():
     assert counts[1] == shared > 0
     plan = win.plan_windows(g, shapes)
     assert plan.band == int(min(np.prod(plan.size), math.ceil(1.5 * max(counts)) + 32))
+
+
+class _Disc:
+    """A disc of radius 0.2 whose ``bounds`` and ``bounding_ball`` a test can spoil."""
+
+    def __init__(self, bounds=((-0.2, -0.2), (0.2, 0.2)), ball=None):
+        self._bounds, self._ball = bounds, ball
+        if ball is not None:
+            self.bounding_ball = lambda: ball
+
+    def bounds(self):
+        return tuple(np.asarray(b, dtype=float) for b in self._bounds)
+
+    def sdf(self, p):
+        return jnp.linalg.norm(p, axis=-1) - 0.2
+
+
+@pytest.mark.parametrize("bounds, ball, message", [
+    (((-0.2, -0.2), (0.2, np.nan)), None, "are not a finite box"),
+    (((-0.2, -0.2), (0.2, 0.2)), (np.zeros(2), -0.1), "positive radius"),
+    (((-0.2, -0.2), (0.2, 0.2)), (np.zeros(3), 0.2), "finite centre of 2 coordinates"),
+    (((-0.2, -0.2), (0.2, 0.2)), (np.array([0.0, np.inf]), 0.2), "finite centre"),
+])
+def test_a_shape_with_a_broken_bounding_box_or_ball_is_refused_by_name(bounds, ball, message):
+    """The window of a shape is sized from its ``bounds()`` or its ``bounding_ball()``; a box or
+    ball that is not finite, or a ball of non-positive radius or of the wrong dimension, gives a
+    ModelError naming the body and the numbers, not a window of the wrong size."""
+    grid = Grid((32, 32), 1 / 16, [("periodic",) * 2] * 2, origin=(-1.0, -1.0))
+    with pytest.raises(ModelError, match=message) as e:
+        win.plan_windows(grid, (_Disc(bounds, ball),), names=("disc",))
+    assert "'disc'" in str(e.value)

@@ -112,7 +112,11 @@ def _bounding_ball(shape, where: str):
     if ball is None:
         return 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
     c, R = ball()
-    return np.asarray(c, dtype=float), float(R)
+    c, R = np.asarray(c, dtype=float), float(R)
+    if c.shape != lo.shape or not (np.all(np.isfinite(c)) and math.isfinite(R) and R > 0):
+        raise ModelError(f"{where}: the shape's bounding_ball() gives centre {c.tolist()} and radius {R}: "
+                         f"expected a finite centre of {lo.size} coordinates and a positive radius")
+    return c, R
 
 
 def _lift_points(lift):
