@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from finray.bodies import geometry as g
+from finray.bodies import window as win
 from finray.errors import ModelError
 
 
@@ -104,11 +105,11 @@ def test_bad_shapes_raise():
                                    g.Box(jnp.array([1.0, 0.5])), g.Ellipse(1.0, 0.1)],
                          ids=["circle", "capsule-eel-head", "capsule-widening", "box", "ellipse"])
 def test_bounding_ball_holds_the_shape_and_is_no_larger_than_the_box_ball(shape):
-    """Every point of the shape (sdf <= 0, sampled densely in its bounds and on its boundary
-    layer) lies in ``bounding_ball()``, which sizes the body's window; the ball is never larger
+    """Every point of the shape (sdf <= 0, sampled densely in its bounds) lies in the ball that
+    sizes the body's window (its ``bounding_ball()``, or the box's); the ball is never larger
     than the one through the corners of ``bounds()``, and is tighter for round shapes."""
     lo, hi = (np.asarray(x) for x in shape.bounds())
-    c, R = shape.bounding_ball()
+    c, R = win._bounding_ball(shape, "shape")  # the shape's own ball, or the box's
     d = lo.size
     pts = np.random.default_rng(5).uniform(lo, hi, size=(200_000 if d == 2 else 400_000, d))
     inside = np.asarray(shape.sdf(jnp.asarray(pts))) <= 0

@@ -36,6 +36,15 @@ _shape = pytree_dataclass
 
 
 class Shape:
+    """A signed distance ``sdf(p)`` in the shape's frame and its box ``bounds()``.
+
+    A shape whose distance is exact may also give ``bounding_ball() -> (centre, radius)``, a
+    ball holding it that is tighter than the one through the corners of its box (circle,
+    tapered capsule); it sizes the body's window on the grid (``finray.bodies.window``), whose
+    margin of cells assumes an exact distance. Others, the ellipse among them (its first-order
+    distance reaches further near its tips), are given the box's ball.
+    """
+
     dim: int = 2
 
     def sdf(self, p):  # pragma: no cover - abstract
@@ -43,15 +52,6 @@ class Shape:
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - abstract
         raise NotImplementedError
-
-    def bounding_ball(self) -> tuple[np.ndarray, float]:
-        """A ball ``(centre, radius)`` in the shape's frame that holds the shape: by default the
-        one through the corners of :meth:`bounds`. Shapes with an exact signed distance and a
-        tighter ball override it (it sizes the body's window on the grid,
-        ``finray.bodies.window``, whose margin of cells assumes an exact distance: the ellipse's
-        first-order distance reaches further near its tips, and keeps the box's ball)."""
-        lo, hi = (np.asarray(x, dtype=float) for x in self.bounds())
-        return 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
 
     def __or__(self, other: "Shape") -> "Shape":
         return Union((self, other))

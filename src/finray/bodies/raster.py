@@ -292,12 +292,12 @@ def window_union(grid: Grid, plan: win.WindowPlan, bw: BodyWindows):
                 kb = win.maximum_into(kb, keys[k], bw.place.index[k])
             kb = win.fold_maximum(kb, shape, grid)
             c, o = win.unpack_keys(kb, nb)  # the key's high word is the largest mask's bits
-            # ownership read from the owners, not the keys: XLA then copies no key buffer
-            return c, o, (win.take(win.extend(o, grid, plan), plan.size, bw.place) == ids) & (w > 0)
-        buf = win.zeros_buffer(shape, grid, plan, grid.dtype, channels=2)  # (value, owner)
-        for k in range(nb):
-            buf = win.max_into(buf, w[k], k, bw.place.index[k])
-        c, o = win.fold_max(buf, shape, grid)
+        else:
+            buf = win.zeros_buffer(shape, grid, plan, grid.dtype, channels=2)  # (value, owner)
+            for k in range(nb):
+                buf = win.max_into(buf, w[k], k, bw.place.index[k])
+            c, o = win.fold_max(buf, shape, grid)
+        # ownership read from the owners (not from the keys: XLA would then copy a key buffer)
         return c, o, (win.take(win.extend(o, grid, plan), plan.size, bw.place) == ids) & (w > 0)
 
     # each key buffer starts from its own key of value 0 (fills below 2**32): from one buffer of
