@@ -4,8 +4,10 @@ fluid step on the same grid, in 2D and 3D.
 2D: a 10-body chain of tapered capsules (an eel of 10 segments, prescribed midline wave)
 on 512 x 256 cells (2 L x 1 L at L/256), and the same eel on the proportions of the shipped
 ``carling-eel`` domain, 8 L x 4 L at L/128 (1024 x 512 cells), where its windows cover a
-realistic share of the grid; 3D: an ellipsoidal body with a deforming caudal fin on 96 x 48 x 48
-cells. Times are the best of a few repeats of a jit-compiled ``lax.scan`` chunk, divided
+realistic share of the grid; 3D: the same 10-body eel made of ellipsoidal segments of round
+cross-section on 192 x 64 x 48 cells (3 L x 1 L x 0.75 L at L/64; its windows hold 16% of the
+cells), and an ellipsoidal body with a deforming caudal fin on 96 x 48 x 48 cells (two bodies
+whose windows together hold as many cells as the grid). Times are the best of a few repeats of a jit-compiled ``lax.scan`` chunk, divided
 by the number of steps; the two are timed alternately, so that a machine shared with other
 work loads both alike, and the ratio is also given pair by pair (median and range), which a
 load that changes between pairs disturbs less than the ratio of the best times. Each body is
@@ -66,6 +68,26 @@ def eel10():
                       law=MidlineHingeAngle(s=i * ds, ds=ds, length=L, period=1.0)))
         shapes.append(geo.TaperedCapsule(ds, r0, r1))
     return build_model(bodies, parent, hinges, dim=2), tuple(shapes)
+
+
+def eel10_3d():
+    """The 10-body eel in 3D: ellipsoidal segments of round cross-section (a width law twice as
+    thick as the 2D one's at the tail, so that it stays two cells thick), each centred on its
+    segment and reaching 15% of a segment beyond each hinge; the hinges bend it about z."""
+    L, n = 1.0, 10
+    ds = L / n
+    w = lambda s: 0.12 - 0.08 * (s / L) ** 2  # noqa: E731
+    bodies, parent, hinges, shapes = [], [], [], []
+    for i in range(n):
+        r = w((i + 0.5) * ds) / 2
+        a = 0.65 * ds
+        e = inertia.ellipsoid(a, r, r, 1.0)
+        bodies.append(Body(f"S{i}", inertia.direct(e.mass, [ds / 2, 0.0, 0.0], e.inertia, e.volume)))
+        parent.append(i - 1)
+        hinges.append(None if i == 0 else Hinge.at([ds, 0.0, 0.0], mode="prescribed",
+                      law=MidlineHingeAngle(s=i * ds, ds=ds, length=L, period=1.0)))
+        shapes.append(geo.Placed(geo.Ellipsoid(a, r, r), jnp.eye(3), jnp.array([ds / 2, 0.0, 0.0])))
+    return build_model(bodies, parent, hinges, dim=3), tuple(shapes)
 
 
 def fin3d():
@@ -180,6 +202,9 @@ def main(argv=None):
     compare("2D eel", m, sh, g2, 10, 1e-3, repeats=a.repeats, profile=a.profile)
     g2w = Grid((1024 // s, 512 // s), 8 * s / 1024, [("periodic",) * 2] * 2, origin=(-3.0, -2.0))
     compare("2D eel, 8 L x 4 L", m, sh, g2w, 10, 1e-3, repeats=a.repeats, profile=a.profile)
+    m3e, sh3e = eel10_3d()
+    g3e = Grid((192 // s, 64 // s, 48 // s), 3 * s / 192, [("periodic",) * 2] * 3, origin=(-1.0, -0.5, -0.375))
+    compare("3D eel, 3 L x 1 L x 0.75 L", m3e, sh3e, g3e, 5, 1e-3, repeats=a.repeats, profile=a.profile)
     m3, sh3 = fin3d()
     g3 = Grid((96 // s, 48 // s, 48 // s), 2.4 * s / 96, [("periodic",) * 2] * 3, origin=(-1.6, -0.6, -0.6))
     compare("3D fin", m3, sh3, g3, 5, 1e-3, repeats=a.repeats, profile=a.profile)

@@ -87,6 +87,21 @@ def test_placed_and_union():
     assert np.allclose(lo, [-0.2, -0.2]) and np.allclose(hi, [1.2, 0.2])
 
 
+@pytest.mark.parametrize("d", [2, 3])
+def test_placed_shape_is_its_shape_in_the_rotated_and_moved_frame(d):
+    """``Placed(s, R, o).sdf(p) = s.sdf(R^T (p - o))``, with a general rotation (the contraction
+    is written out per component in ``Placed.sdf``, ``geometry.dot_last``)."""
+    rng = np.random.default_rng(6 + d)
+    R, _ = np.linalg.qr(rng.normal(size=(d, d)))
+    o = rng.normal(size=d)
+    box = g.Box(jnp.asarray([1.0, 0.5, 0.3][:d]))
+    p = np.asarray(_pts(rng, 400, d, 2.0))
+    q = (p - o) @ R  # rows: R^T (p - o)
+    got = np.asarray(g.Placed(box, jnp.asarray(R), jnp.asarray(o)).sdf(jnp.asarray(p)))
+    np.testing.assert_allclose(got, np.asarray(box.sdf(jnp.asarray(q))), atol=1e-13)
+    assert np.allclose(np.asarray(g.dot_last(jnp.asarray(p), jnp.asarray(o))), p @ o, atol=1e-13)
+
+
 def test_naca_outline_thickness():
     v = g.naca_outline(1.0, 0.12)
     assert np.isclose(2 * v[:, 1].max(), 0.12, rtol=2e-3)  # NACA 0012: 12% thick

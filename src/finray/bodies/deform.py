@@ -26,6 +26,7 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
+from finray.bodies.geometry import dot_last
 from finray.errors import ModelError
 from finray.pytrees import pytree_dataclass
 
@@ -164,8 +165,8 @@ class FinRays:
         """Axial coordinate ``a``, in-plane and out-of-plane coordinates ``x1, x2`` about the base
         axis, their radius ``s`` and the rest-ray angle ``theta`` of a point."""
         k, kp, n = self._frame(_real_dtype(p))
-        a = p @ k
-        x1, x2 = p @ kp, p @ n
+        a = dot_last(p, k)  # written out: a matrix product would not fuse (dot_last)
+        x1, x2 = dot_last(p, kp), dot_last(p, n)
         s = jnp.sqrt(x1 * x1 + x2 * x2)
         return a, x1, x2, s, self.ray_angle(a, s)
 

@@ -144,6 +144,16 @@ class Ellipsoid(Shape):
         return -r, r
 
 
+def dot_last(p, v):
+    """``p @ v`` over a short last axis (``v`` of length d), written out per component.
+
+    As a matrix product (``@``, ``einsum``) XLA's CPU backend runs a short contraction over every
+    point of a window as a separate dot operation that does not fuse with the arithmetic around
+    it; written out it is one elementwise pass (3D eel of 10 ellipsoids placed in their frames,
+    192 x 64 x 48 cells: the masks' op time per step 26 ms as einsums, 14 ms written out)."""
+    return sum(p[..., j] * v[j] for j in range(p.shape[-1]))
+
+
 def _norm(p):
     """Euclidean norm over the last axis, written out per component (a short axis: one
     elementwise pass that fuses with its neighbours instead of a separate reduction)."""
@@ -292,8 +302,10 @@ class Placed(Shape):
         return int(np.asarray(self.offset).shape[0])
 
     def sdf(self, p):
-        q = jnp.einsum("ji,...j->...i", jnp.asarray(self.rotation), p - jnp.asarray(self.offset))
-        return self.shape.sdf(q)
+        # R^T (p - offset), per component (dot_last)
+        R = jnp.asarray(self.rotation)
+        x = p - jnp.asarray(self.offset)
+        return self.shape.sdf(jnp.stack([dot_last(x, R[:, i]) for i in range(R.shape[0])], axis=-1))
 
     def bounds(self):
         lo, hi = self.shape.bounds()

@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from finray.bodies import window as win
-from finray.bodies.geometry import deforms
+from finray.bodies.geometry import deforms, dot_last
 from finray.fluid import immersed
 from finray.fluid.grid import Grid, _take, divergence, face_average
 
@@ -270,7 +270,7 @@ def deformation_world(shape, q, T, t, d: int, dtype):
 
 def _world(u_body, T, d: int, dtype):
     """Body-axes vectors (..., d) to world axes, stacked (d, ...): ``R u``."""
-    return jnp.stack([jnp.einsum("j,...j->...", T[a, :d], u_body) for a in range(d)]).astype(dtype)
+    return jnp.stack([dot_last(u_body, T[a, :d]) for a in range(d)]).astype(dtype)
 
 
 def window_union(grid: Grid, plan: win.WindowPlan, bw: BodyWindows):
