@@ -161,7 +161,7 @@ def show_profile(label, coupled, bare, steps):
         print(f"    {stage:48s} {sc.get(stage, 0.0) * 1e3:7.2f} / {sb.get(stage, 0.0) * 1e3:7.2f}")
     print(f"    {'all':48s} {sum(sc.values()) * 1e3:7.2f} / {sum(sb.values()) * 1e3:7.2f}")
     print(f"{label}: the coupled chunk's largest finray functions, ms per step (bare chunk beside)")
-    for frame, t in fc.most_common(12):
+    for frame, t in fc.most_common(int(os.environ.get("TOP", 12))):
         print(f"    {str(frame):64s} {t * 1e3:7.2f} / {fb.get(frame, 0.0) * 1e3:7.2f}")
 
 
