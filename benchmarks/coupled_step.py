@@ -19,7 +19,8 @@ Aim (issue 4): coupled step at most 1.3x the bare fluid step for a 10-body swimm
 
 ``--profile`` adds, for each set-up, the op time per step of the two compiled chunks by stage
 (fluid, masks and windows, coupling sums, multibody, surface forces) and the finray functions
-whose operations take most of the coupled chunk's time (``benchmarks/_profile.py``: the XLA
+whose operations take most of the coupled chunk's time (the 12 largest; environment variable
+``TOP=N`` for N of them; ``benchmarks/_profile.py``: the XLA
 operations of a ``jax.profiler`` trace attributed to the source that made them; operations run
 side by side on several cores are summed, so the totals can exceed the wall time).
 
