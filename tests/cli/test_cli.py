@@ -131,6 +131,7 @@ def test_bad_run_options_give_one_line_errors(option, message, tmp_path):
     (["--case", "cylinder-re40"], "not a coupled case"),
     (["--case", "pufferfish", "--set", "domain.h"], "--set expects KEY=VALUE, got 'domain.h'"),
     (["--repeats", "0"], "--repeats must be at least 1, got 0"),
+    (["--top", "0"], "--top must be at least 1, got 0"),
 ])
 def test_coupled_step_benchmark_case_option_bad_input(args, says):
     """``benchmarks/coupled_step.py``: a bad case name, a case without bodies, a malformed
