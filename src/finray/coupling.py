@@ -316,6 +316,35 @@ def grid_poses(model: Model, poses, frame):
     return poses.at[:, :d, d].add(-jnp.asarray(frame, poses.dtype))
 
 
+# Host-side checks and the start of a run evaluate the tree and the masks once. Run op by op,
+# each of their hundreds of small operations is compiled and dispatched on its own (about 30 s of
+# a 3D case's start on 2 CPU cores); each is one compiled program here.
+
+@jax.jit
+def _start_poses(model: Model, state: State, frame=None):
+    """World poses (or grid poses, ``frame`` given) of the bodies with the prescribed motions
+    imposed at ``state.t``."""
+    poses = forward_kinematics(model, impose_prescribed(model, state)[0]).poses
+    return poses if frame is None else grid_poses(model, poses, frame)
+
+
+@partial(jax.jit, static_argnames=("shift",))
+def _start_masks(grid: Grid, shapes, poses, t, shift: float = 0.0):
+    return body_masks(grid, shapes, poses, t, shift=shift)
+
+
+@partial(jax.jit, static_argnames=("plan", "shift"))
+def _start_window_edge(grid: Grid, plan, shapes, poses, t, shift: float = 0.0):
+    return window_masks(grid, plan, shapes, poses, t, shift=shift).edge
+
+
+@jax.jit
+def _shape_sdf(shape, q, t):
+    from finray.bodies.raster import _sdf
+
+    return _sdf(shape, q, t)
+
+
 def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Grid,
                  prm: flow.FlowParams, config: flow.StepConfig = flow.StepConfig(),
                  density_ratio=None, windows: win.WindowPlan | None = None):
@@ -508,9 +537,8 @@ def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, m
     mirror = tuple(windows.mirror) if windows is not None else mirror
     if mirror:
         check_mirror_symmetry(model, shapes, grid, state, mirror, frame)
-    kin = forward_kinematics(model, impose_prescribed(model, state)[0])
-    poses = kin.poses if frame is None else grid_poses(model, kin.poses, frame)
-    chi = body_masks(grid, shapes, poses, state.t, shift=mask_shift)
+    poses = _start_poses(model, state, None if frame is None else jnp.asarray(frame))
+    chi = _start_masks(grid, shapes, poses, state.t, shift=float(mask_shift))
     shaped = [j for j, s in enumerate(shapes) if s is not None]
     d = grid.ndim
     vel = tuple(jnp.zeros((len(shaped),) + grid.face_shape(a), grid.dtype) for a in range(d))
@@ -537,7 +565,7 @@ def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, m
                     f"hinge position and the child's offset")
             raise ModelError(f"bodies {model.names[ja]!r} and {model.names[jb]!r} overlap in {n} cells at the start")
     plan = windows if windows is not None else win.plan_windows(grid, shapes, names=model.names, symmetry=mirror)
-    edge = np.asarray(window_masks(grid, plan, shapes, poses, state.t, shift=mask_shift).edge)
+    edge = np.asarray(_start_window_edge(grid, plan, shapes, poses, state.t, shift=float(mask_shift)))
     for k in range(len(shaped)):
         if edge[k] > 0:
             raise ModelError(_window_message(model, grid, plan, shaped, k, "at the start"))
@@ -560,13 +588,10 @@ def check_mirror_symmetry(model: Model, shapes: Sequence, grid: Grid, state: Sta
     (:func:`mirror_vectors`): exact for a flow symmetric about the plane, which the slip face
     keeps so (its ghost cells are the mirror images, :func:`finray.fluid.grid.pad_component`).
     Free degrees of freedom that the mirror reverses receive no load and keep no velocity."""
-    from finray.bodies.raster import _sdf
-
     d = grid.ndim
     rng = np.random.default_rng(0)
     for dt_ in _MIRROR_TIMES:
-        s = impose_prescribed(model, state._replace(t=state.t + dt_))[0]
-        poses = np.array(forward_kinematics(model, s).poses, dtype=float)
+        poses = np.array(_start_poses(model, state._replace(t=state.t + dt_)), dtype=float)
         if frame is not None:
             poses[:, :d, d] -= np.asarray(frame, dtype=float)
         for j, shape in enumerate(shapes):
@@ -588,7 +613,7 @@ def check_mirror_symmetry(model: Model, shapes: Sequence, grid: Grid, state: Sta
                 xm[:, a] = 2.0 * plane - xm[:, a]
                 qm = (xm - p) @ R
                 t = float(state.t) + dt_
-                f, fm = (np.asarray(_sdf(shape, jnp.asarray(v), t), dtype=float) for v in (q, qm))
+                f, fm = (np.asarray(_shape_sdf(shape, jnp.asarray(v), t), dtype=float) for v in (q, qm))
                 off = float(np.max(np.abs(f - fm)))
                 if off > rtol * size:
                     raise ModelError(f"body {model.names[j]!r} is not symmetric about the symmetry plane {face} {when}: "

@@ -37,6 +37,7 @@ import sys
 import threading
 import time
 from collections import deque
+from functools import partial
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -198,22 +199,29 @@ def initial_coupled_state(setup: CoupledSetup) -> coupling.CoupledState:
 def snapshot_fields(setup: CoupledSetup, cs) -> dict[str, np.ndarray]:
     """Cell-centred fields of a coupled state for VTK: velocity (3 components), pressure,
     vorticity (z component in 2D, vector in 3D) and the solid mask of all bodies."""
-    grid = setup.grid
-    d = grid.ndim
-    u = cs.fluid.u
-    uc = [np.asarray(cell_average(u[a], a, grid)) for a in range(d)]
-    if d == 2:
-        uc.append(np.zeros_like(uc[0]))
-    w = np.asarray(diagnostics.vorticity(u, grid))
-    poses = forward_kinematics(setup.model, cs.mbd).poses
     frame = getattr(cs, "frame", None)
-    if frame is not None:  # masks on a grid that moved with the frame
-        poses = coupling.grid_poses(setup.model, poses, frame)
-    chi = body_masks(grid, setup.shapes, poses, cs.mbd.t, shift=setup.config.mask_shift)
+    uc, p, w, solid = _snapshot_arrays(setup.grid, setup.model, setup.shapes, cs.fluid, cs.mbd, frame,
+                                       shift=float(setup.config.mask_shift))
     f32 = np.float32
-    return {"velocity": np.stack(uc, axis=-1).astype(f32), "pressure": np.asarray(cs.fluid.p).astype(f32),
-            "vorticity": (w if d == 2 else np.moveaxis(w, 0, -1)).astype(f32),
-            "solid": np.asarray(jnp.max(chi, axis=0)).astype(f32)}
+    return {"velocity": np.asarray(uc).astype(f32), "pressure": np.asarray(p).astype(f32),
+            "vorticity": np.asarray(w).astype(f32), "solid": np.asarray(solid).astype(f32)}
+
+
+@partial(jax.jit, static_argnames=("shift",))
+def _snapshot_arrays(grid, model, shapes, fluid, mbd, frame, shift: float):
+    """The snapshot's fields as one compiled program (``frame``: masks on a grid that moved
+    with the frame)."""
+    d = grid.ndim
+    u = fluid.u
+    uc = [cell_average(u[a], a, grid) for a in range(d)]
+    if d == 2:
+        uc.append(jnp.zeros_like(uc[0]))
+    w = diagnostics.vorticity(u, grid)
+    poses = forward_kinematics(model, mbd).poses
+    if frame is not None:
+        poses = coupling.grid_poses(model, poses, frame)
+    chi = body_masks(grid, shapes, poses, mbd.t, shift=shift)
+    return jnp.stack(uc, axis=-1), fluid.p, (w if d == 2 else jnp.moveaxis(w, 0, -1)), jnp.max(chi, axis=0)
 
 
 def grid_origin(setup: CoupledSetup, cs) -> tuple[float, ...]:

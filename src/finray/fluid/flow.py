@@ -134,10 +134,15 @@ def initial_state(grid: Grid, u=None, t=0.0, project: bool = True) -> FlowState:
         if tuple(u[a].shape) != grid.face_shape(a):
             raise FluidError(f"velocity component {a} must have shape {grid.face_shape(a)}, got {u[a].shape}")
     t = jnp.asarray(t, grid.dtype)
+    return FlowState(_start_faces(u, grid, t, project), jnp.zeros(grid.shape, grid.dtype), t)
+
+
+@partial(jax.jit, static_argnames=("project",))
+def _start_faces(u, grid: Grid, t, project: bool):
+    """The boundary faces set and (``project``) the field projected, as one compiled program
+    (run op by op, its many small operations were each compiled on their own)."""
     u = set_boundary_faces(u, grid, t)
-    if project:
-        u, _ = pressure_projection(u, grid)
-    return FlowState(u, jnp.zeros(grid.shape, grid.dtype), t)
+    return pressure_projection(u, grid)[0] if project else u
 
 
 # ------------------------------------------------------------------------------------------------

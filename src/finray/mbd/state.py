@@ -147,4 +147,11 @@ def initial_state(
         arr(q, (n,), "hinge angles q"),
         arr(qd, (n,), "hinge rates qd"),
     )
+    return _imposed(model, state)
+
+
+@jax.jit
+def _imposed(model: Model, state: State) -> State:
+    """:func:`impose_prescribed`'s state as one compiled program (op by op, each of the laws'
+    small operations was compiled on its own)."""
     return impose_prescribed(model, state)[0]
