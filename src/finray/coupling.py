@@ -675,9 +675,16 @@ def fill_masks(model: Model, shapes: Sequence, grid: Grid, state: State, fluid: 
     shares the body's with the fluid it sets in motion, so that a free body continues with
     ``m U_0 / (m + m_a)`` (half of ``U_0`` for a neutrally buoyant circle, whose added mass is
     its own mass). ``frame``: the frame displacement ``X_f`` (bodies at their grid poses)."""
+    fluid = fluid if fluid is not None else flow.initial_state(grid)
+    return _fill_masks(model, tuple(shapes), grid, state, fluid, None if frame is None else jnp.asarray(frame),
+                       mask_shift=float(mask_shift))
+
+
+@partial(jax.jit, static_argnames=("mask_shift",))
+def _fill_masks(model: Model, shapes: tuple, grid: Grid, state: State, fluid: flow.FlowState, frame,
+                mask_shift: float) -> flow.FlowState:
     from finray.mbd.kinematics import world_twists
 
-    fluid = fluid if fluid is not None else flow.initial_state(grid)
     s = impose_prescribed(model, state)[0]
     kin = forward_kinematics(model, s)
     poses = kin.poses if frame is None else grid_poses(model, kin.poses, frame)
