@@ -328,11 +328,6 @@ def _start_poses(model: Model, state: State, frame=None):
     return poses if frame is None else grid_poses(model, poses, frame)
 
 
-@partial(jax.jit, static_argnames=("shift",))
-def _start_masks(grid: Grid, shapes, poses, t, shift: float = 0.0):
-    return body_masks(grid, shapes, poses, t, shift=shift)
-
-
 @partial(jax.jit, static_argnames=("plan", "shift"))
 def _start_window_edge(grid: Grid, plan, shapes, poses, t, shift: float = 0.0):
     return window_masks(grid, plan, shapes, poses, t, shift=shift).edge
@@ -538,7 +533,7 @@ def validate_swimmer(model: Model, shapes: Sequence, grid: Grid, state: State, m
     if mirror:
         check_mirror_symmetry(model, shapes, grid, state, mirror, frame)
     poses = _start_poses(model, state, None if frame is None else jnp.asarray(frame))
-    chi = _start_masks(grid, shapes, poses, state.t, shift=float(mask_shift))
+    chi = body_masks(grid, shapes, poses, state.t, shift=float(mask_shift))
     shaped = [j for j, s in enumerate(shapes) if s is not None]
     d = grid.ndim
     vel = tuple(jnp.zeros((len(shaped),) + grid.face_shape(a), grid.dtype) for a in range(d))

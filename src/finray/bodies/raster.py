@@ -53,9 +53,11 @@ def _sdf(shape, q, t):
         return shape.sdf(q)
 
 
+@partial(jax.jit, static_argnames=("width", "shift"))
 def body_masks(grid: Grid, shapes: Sequence, poses, t, width: float = 1.0, shift: float = 0.0):
     """Masks (nb, *cells) of the shaped bodies (``shapes[j] is None``: not seen by the fluid);
-    ``shift``: the transition moved inward by that many cells."""
+    ``shift``: the transition moved inward by that many cells. One compiled program, also where
+    it is called on the host (the checks before a run, the fluid energy of a finished one)."""
     d = grid.ndim
     xc = grid.cell_centers()
     return jnp.stack([immersed.mask_from_sdf(_sdf(s, _to_body(xc, poses[j], d), t), grid.h, width, grid.dtype,
