@@ -82,3 +82,50 @@ def test_deformation_power_of_a_rigidly_turning_fin_is_its_moment_times_the_rate
     np.testing.assert_allclose(cols["P_h"], rigid + cols["P_def_caudal"], rtol=1e-10, atol=1e-14)
     np.testing.assert_allclose(-pd[:, 1, 0], cols["P_in_fin_caudal"], rtol=1e-9,
                                atol=1e-12 * np.max(np.abs(pd[:, 1, 0])))
+
+
+def test_rigidly_turning_fin_rays_move_as_the_same_fin_on_a_prescribed_hinge():
+    """The deformation path of the coupling against its rigid path. A fin whose rays all turn by
+    the same ``phi(t) = A sin(omega t + psi)`` about its base axis is a flat sheet turning rigidly
+    about that axis: as a deforming body fixed to a free swimmer (mask from the turned sheet,
+    deformation velocity ``phi_dot k x r`` subtracted in the mask momentum and added to the
+    penalised velocity) it must give the fluid, the swimmer and the per-body records that the same
+    sheet at rest (``A = 0``) gives on a hinge prescribed to turn by ``phi(t)``, whose motion enters
+    through the tree's twists and grid inertia. Float64: agreement to round-off after 10 steps."""
+    from finray import power
+    from finray.mbd.motion import Sinusoid
+
+    amp, psi, omega = 0.4, 0.3, 2 * math.pi
+
+    def fin(a):
+        return FinRays(theta_chord=jnp.array([-0.6, 0.6]), chord=jnp.array([0.35, 0.35]),
+                       amplitude=RayPolynomial((a,)), phase=RayPolynomial((psi,)), omega=omega, thickness=0.1)
+
+    bodies = [Body("body", inertia.ellipsoid(0.5, 0.15, 0.12, 1.0)), Body("caudal", inertia.box(0.3, 0.1, 0.4, 1.0))]
+    at = [-0.5, 0.0, 0.0]
+    deforming = build_model(bodies, [-1, 0], [None, Hinge.at(at, angle=math.pi, mode="fixed")], dim=3)
+    hinged = build_model(bodies, [-1, 0], [None, Hinge.at(at, angle=math.pi, mode="prescribed",
+                                                          law=Sinusoid(amp, omega, psi))], dim=3)
+    n = 20
+    grid = Grid((3 * n, 30, 30), 1 / n, [("periodic", "periodic")] * 3, origin=(-1.5, -0.75, -0.75),
+                dtype=jnp.float64)
+    prm = flow.params(grid, nu=0.01)
+    runs = [coupling.simulate_coupled(model, (geo.Ellipsoid(0.5, 0.15, 0.12), fin(a)), grid, prm,
+                                      initial_state(model), 0.01, 10, chunk=10)
+            for model, a in ((deforming, amp), (hinged, 0.0))]
+    (cs_d, hist_d), (cs_h, hist_h) = runs
+    for a in range(3):
+        scale = float(jnp.max(jnp.abs(cs_h.fluid.u[a])))
+        assert scale > 1e-2  # the turning fin has set the fluid moving
+        np.testing.assert_allclose(cs_d.fluid.u[a], cs_h.fluid.u[a], rtol=0, atol=1e-12 * scale)
+    nu_d, nu_h = np.asarray(cs_d.mbd.velocity), np.asarray(cs_h.mbd.velocity)
+    assert np.max(np.abs(nu_h)) > 1e-2  # the swimmer recoils
+    np.testing.assert_allclose(nu_d, nu_h, rtol=0, atol=1e-12 * np.max(np.abs(nu_h)))
+    np.testing.assert_allclose(cs_d.mbd.position, cs_h.mbd.position, rtol=0, atol=1e-14)
+    i_d, i_h = power.stack_infos(hist_d), power.stack_infos(hist_h)
+    for field in ("momentum", "constraint_force"):
+        x, y = np.asarray(getattr(i_d, field)), np.asarray(getattr(i_h, field))
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-10 * np.max(np.abs(y)))
+    for part in ("pressure", "viscous"):
+        x, y = np.asarray(getattr(i_d.forces, part)), np.asarray(getattr(i_h.forces, part))
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-10 * np.max(np.abs(y)))
