@@ -59,6 +59,52 @@ def test_flat_sheet_distance_is_exact():
     assert float(fin.sdf(jnp.array([[0.2, 0.0, 0.0]]))[0]) > 0.09  # beyond the chord
 
 
+
+def _twisted_fin():
+    """A fin as twisted as the pufferfish's anal fin (case file: axis x, Table 3's laws in
+    theta' = 0.6..2.0 rad, up to 1.4 rad of swing and 6.7 rad of phase across the rays)."""
+    return FinRays(theta_chord=jnp.array([0.6, 1.3, 2.0]), chord=jnp.array([0.018, 0.024, 0.018]),
+                   amplitude=RayPolynomial((0.8898, -0.3563, 0.3204, -0.0066)),
+                   phase=RayPolynomial((7.2476, -1.473, 0.2648, -0.7247)), omega=32.8, thickness=0.005,
+                   axis="x")
+
+
+def test_distance_to_a_twisted_sheet_against_the_nearest_point_of_its_midsurface():
+    """Where the rays' angles vary across the fin (a travelling wave, a cupping), the sheet is
+    twisted about the base axis by ``phi'(theta)``: the offset about that axis overstates the
+    distance by ``sqrt(1 + (along phi' / rho)^2)``, up to 12 here. The distance from
+    :meth:`FinRays.sdf` (plus half the thickness: the distance to the mid-surface) is compared
+    with the true one, the nearest of 240,000 points of the deformed mid-surface
+    (:meth:`FinRays.material_point`; spacing under 0.05 mm), at points 0.5-1.5 mm (a fifth to
+    three fifths of the shipped case's cells) off the interior of the sheet, at four phases.
+    The median relative error is 6-10% (the first-order distance; 70-210% with the offset
+    alone); the bound is 20%. A tenth of the points, where the sheet folds over a radius of a
+    fraction of a millimetre, keep larger errors (second order, far below the grid's reach)."""
+    from scipy.spatial import cKDTree
+
+    fin = _twisted_fin()
+    tc, cc = np.asarray(fin.theta_chord), np.asarray(fin.chord)
+    mid = jax.jit(jax.vmap(fin.material_point, in_axes=(0, 0, None)))
+    rng = np.random.default_rng(3)
+    T = 2 * math.pi / 32.8
+    for t in np.arange(4) * T / 4:
+        th, u = np.meshgrid(np.linspace(tc[0], tc[-1], 800), np.linspace(0.0, 1.0, 300), indexing="ij")
+        rho = u * np.interp(th, tc, cc)
+        cloud = cKDTree(np.asarray(mid(jnp.asarray(rho.ravel()), jnp.asarray(th.ravel()), t)))
+        n = 4000
+        tp = rng.uniform(tc[0] + 0.1, tc[-1] - 0.1, n)
+        rp = rng.uniform(0.2, 0.8, n) * np.interp(tp, tc, cc)
+        e = rng.normal(size=(n, 3))
+        p = np.asarray(mid(jnp.asarray(rp), jnp.asarray(tp), t)) + rng.uniform(0.0, 0.002, (n, 1)) * e / np.linalg.norm(
+            e, axis=1, keepdims=True)
+        true, _ = cloud.query(p)
+        got = np.asarray(fin.sdf(jnp.asarray(p), t)) + fin.thickness / 2
+        near = (true > 5e-4) & (true < 1.5e-3)  # below 0.5 mm the cloud's spacing shows
+        assert near.sum() > 1000
+        rel = np.abs(got[near] / true[near] - 1.0)
+        assert np.median(rel) < 0.2, (t, np.median(rel))
+
+
 def test_bad_fin_input():
     with pytest.raises(ModelError, match="chords must be positive"):
         FinRays(jnp.array([0.0, 1.0]), jnp.array([0.1, -0.1]), RayPolynomial((0.0,)), RayPolynomial((0.0,)), 1.0, 0.01)

@@ -12,8 +12,9 @@ waves). A material point ``(rho, theta)`` at rest ``r0 = rho e(theta)`` moves to
 ``Rot(k, phi) r0`` with velocity ``phi_dot (k x r)``.
 
 For the grid, :meth:`FinRays.sdf` gives an approximate signed distance to the
-deformed sheet of thickness ``thickness`` (exact for a flat, unbent sheet; accurate
-near the surface when ``phi`` varies slowly with ``theta``), and
+deformed sheet of thickness ``thickness``: exact for a flat, unbent sheet, first-order
+near the surface of a bent one (the offset about the base axis divided by its gradient,
+which grows where ``phi`` varies across the rays and twists the sheet), and
 :meth:`FinRays.velocity` the deformation velocity field ``phi_dot(theta(x)) k x x``,
 exact on the sheet. Amplitude and phase laws of the paper's cases are
 :class:`RayPolynomial` (eqs. 25, 28) and :class:`RayCosine` (eq. 29).
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -182,13 +184,19 @@ class FinRays:
     def _sdf(self, coords, t):
         a, x1, x2, s, theta = coords
         rho = jnp.sqrt(a * a + s * s)
-        ph = self.phi(theta, t)
+        # phi and its slope across the rays, d phi / d theta (one forward-mode pass)
+        ph, slope = jax.jvp(lambda th: self.phi(th, t), (theta,), (jnp.ones_like(theta),))
         c, sn = jnp.cos(ph), jnp.sin(ph)
         # with beta the point's angle about the base axis (0 on the axis itself):
         # s cos(beta - phi) and s sin(beta - phi), without computing beta
         along, off = x1 * c + x2 * sn, x2 * c - x1 * sn
         front = jnp.where(s > 0, along > 0, c > 0)  # cos(beta - phi) > 0
-        sheet = jnp.where(front, jnp.abs(off), s + rho) - self.thickness / 2
+        # off = 0 is the bent sheet; off / |grad off| its first-order distance. With |grad theta|
+        # = 1 / rho, |grad off|^2 = 1 + (along phi' / rho)^2 on the sheet: where the rays' angles
+        # vary across the fin the sheet is twisted, and the offset about the base axis alone
+        # would overstate the distance by that factor (thinning the sheet on the grid)
+        tilt = along * slope / jnp.where(rho > 0, rho, 1.0)
+        sheet = jnp.where(front, jnp.abs(off) / jnp.sqrt(1.0 + tilt * tilt), s + rho) - self.thickness / 2
         th = jnp.asarray(self.theta_chord)
         chord = _interp_linear(theta, th, jnp.asarray(self.chord, th.dtype))
         outline = jnp.maximum(rho - chord, jnp.maximum(th[0] - theta, theta - th[-1]) * rho)
