@@ -45,6 +45,7 @@ import time
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from finray.bodies.deform import FinRays
@@ -117,6 +118,34 @@ def tip_wave_speed(fin: FinRays) -> tuple[float, float, float]:
     w = abs(float(fin.omega))
     v = w / np.abs(np.gradient(psi, x))
     return float(v.min()), float(v.max()), float(abs(w * (x[-1] - x[0]) / (psi[-1] - psi[0])))
+
+
+def crossflow_drag(fin: FinRays, speed: float, rho: float, period: float, c_n: float = 2.0) -> float:
+    """Quasi-steady cross-flow estimate of a beating fin's mean streamwise drag (N) when towed at
+    ``speed``: each element of the deformed mid-surface a flat plate with the normal force
+    ``1/2 rho C_N |w_n| w_n n dA`` (``w`` the stream relative to the element, ``w_n = w . n``; ``C_N``
+    = 2, a plate broadside to the flow), over 40 phases of a period. The fin frames of the shipped
+    case point their x axis to the head, so the stream is ``-speed`` along it. A twisted sheet
+    turns its normal towards the stream; this is the pressure drag such a sheet would have without
+    any interaction between its elements or with the wake."""
+    tc, cc = np.asarray(fin.theta_chord), np.asarray(fin.chord)
+    nth, nr = 400, 60
+    th = np.linspace(tc[0], tc[-1], nth)
+    u = (np.arange(nr) + 0.5) / nr
+    TH, UU = np.meshgrid(th, u, indexing="ij")
+    chord = np.interp(TH, tc, cc)
+    grid = (jnp.asarray(UU * chord), jnp.asarray(TH))
+    jac = jax.jit(jax.vmap(jax.vmap(jax.jacfwd(fin.material_point, argnums=(0, 1, 2)), in_axes=(0, 0, None)),
+                           in_axes=(0, 0, None)))
+    drag = []
+    for t in np.linspace(0.0, period, 40, endpoint=False):
+        d_rho, d_theta, vel = (np.asarray(x) for x in jac(*grid, t))
+        normal = np.cross(d_rho, d_theta)
+        area = np.linalg.norm(normal, axis=-1) * (chord / nr) * (th[1] - th[0])
+        n = normal / np.linalg.norm(normal, axis=-1, keepdims=True)
+        wn = np.sum((np.array([-speed, 0.0, 0.0]) - vel) * n, axis=-1)
+        drag.append(-np.sum(0.5 * rho * c_n * wn * np.abs(wn) * area * n[..., 0]))  # + along -x_fin
+    return float(np.mean(drag))
 
 
 def mean_forces(out: Path, period: float | None = None) -> dict:
@@ -204,6 +233,10 @@ def main(argv=None):
         print(f"    total   {ts * 1e3:+8.3f}           / {tm * 1e3:+8.3f}   "
               f"(C_d on the largest cross-section {ts / q:.3f} / {tm / q:.3f})")
         print(f"  laminar skin-friction estimate (Blasius, wetted areas): {fric * 1e3:.3f} mN")
+        if a.beat:
+            cf = {b.name: crossflow_drag(build_shape(b.shape), U, rho, spec.time.period) for b in spec.bodies[1:]}
+            print("  quasi-steady cross-flow drag of the beating fins (each element a plate, C_N = 2), mN: "
+                  + ", ".join(f"{k} {v * 1e3:+.2f}" for k, v in cf.items()))
         if abs(bl - PAPER_BL_PER_S) < 1e-9 and a.beat:
             print("  the paper's swimmer swims steadily at this speed: its net force is zero")
         elif abs(bl - PAPER_BL_PER_S) < 1e-9:
