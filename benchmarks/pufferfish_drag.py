@@ -141,8 +141,9 @@ def crossflow_drag(fin: FinRays, speed: float, rho: float, period: float, c_n: f
     for t in np.linspace(0.0, period, 40, endpoint=False):
         d_rho, d_theta, vel = (np.asarray(x) for x in jac(*grid, t))
         normal = np.cross(d_rho, d_theta)
-        area = np.linalg.norm(normal, axis=-1) * (chord / nr) * (th[1] - th[0])
-        n = normal / np.linalg.norm(normal, axis=-1, keepdims=True)
+        size = np.linalg.norm(normal, axis=-1)
+        area = size * (chord / nr) * (th[1] - th[0])
+        n = normal / size[..., None]
         wn = np.sum((np.array([-speed, 0.0, 0.0]) - vel) * n, axis=-1)
         drag.append(-np.sum(0.5 * rho * c_n * wn * np.abs(wn) * area * n[..., 0]))  # + along -x_fin
     return float(np.mean(drag))

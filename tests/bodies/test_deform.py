@@ -59,7 +59,6 @@ def test_flat_sheet_distance_is_exact():
     assert float(fin.sdf(jnp.array([[0.2, 0.0, 0.0]]))[0]) > 0.09  # beyond the chord
 
 
-
 def _twisted_fin():
     """A fin as twisted as the pufferfish's anal fin (case file: axis x, Table 3's laws in
     theta' = 0.6..2.0 rad, up to 1.4 rad of swing and 6.7 rad of phase across the rays)."""

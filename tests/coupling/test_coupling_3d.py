@@ -42,6 +42,29 @@ def test_deforming_fin_swimmer_conserves_momentum_3d():
     assert abs(float(cs.mbd.velocity[4])) > 1e-5
 
 
+# a fin whose rays all turn by phi(t) = A sin(omega t + psi): a flat sheet turning rigidly about its
+# base axis, behind an ellipsoidal body, in a periodic float64 box (the two tests below)
+_TURN = dict(amp=0.4, psi=0.3, omega=2 * math.pi)
+_HINGE_AT = [-0.5, 0.0, 0.0]
+
+
+def _turning_fin(amp):
+    return FinRays(theta_chord=jnp.array([-0.6, 0.6]), chord=jnp.array([0.35, 0.35]),
+                   amplitude=RayPolynomial((amp,)), phase=RayPolynomial((_TURN["psi"],)), omega=_TURN["omega"],
+                   thickness=0.1)
+
+
+def _body_and_fin(hinge):
+    bodies = [Body("body", inertia.ellipsoid(0.5, 0.15, 0.12, 1.0)), Body("caudal", inertia.box(0.3, 0.1, 0.4, 1.0))]
+    return build_model(bodies, [-1, 0], [None, hinge], dim=3)
+
+
+def _periodic_box():
+    n = 20
+    return Grid((3 * n, 30, 30), 1 / n, [("periodic", "periodic")] * 3, origin=(-1.5, -0.75, -0.75),
+                dtype=jnp.float64)
+
+
 def test_deformation_power_of_a_rigidly_turning_fin_is_its_moment_times_the_rate():
     """``CoupledInfo.deformation_power`` (``sum f . u_def`` over the interface band) of a fin
     whose rays all turn by the same angle, a rigid rotation about its base axis ``k``: it equals
@@ -51,16 +74,10 @@ def test_deformation_power_of_a_rigidly_turning_fin_is_its_moment_times_the_rate
     from finray import power
     from finray.mbd import forward_kinematics
 
-    amp, psi, omega = 0.4, 0.3, 2 * math.pi
-    fin = FinRays(theta_chord=jnp.array([-0.6, 0.6]), chord=jnp.array([0.35, 0.35]),
-                  amplitude=RayPolynomial((amp,)), phase=RayPolynomial((psi,)), omega=omega, thickness=0.1)
-    model = build_model([Body("body", inertia.ellipsoid(0.5, 0.15, 0.12, 1.0)),
-                         Body("caudal", inertia.box(0.3, 0.1, 0.4, 1.0))], [-1, 0],
-                        [None, Hinge.at([-0.5, 0.0, 0.0], angle=math.pi, mode="fixed")], dim=3)
-    shapes = (geo.Ellipsoid(0.5, 0.15, 0.12), fin)
-    n = 20
-    grid = Grid((3 * n, 30, 30), 1 / n, [("periodic", "periodic")] * 3, origin=(-1.5, -0.75, -0.75),
-                dtype=jnp.float64)
+    amp, psi, omega = _TURN["amp"], _TURN["psi"], _TURN["omega"]
+    model = _body_and_fin(Hinge.at(_HINGE_AT, angle=math.pi, mode="fixed"))
+    shapes = (geo.Ellipsoid(0.5, 0.15, 0.12), _turning_fin(amp))
+    grid = _periodic_box()
     _, hist = coupling.simulate_coupled(model, shapes, grid, flow.params(grid, nu=0.01), initial_state(model),
                                         0.01, 12, chunk=12)
     info = power.stack_infos(hist)
@@ -95,22 +112,12 @@ def test_rigidly_turning_fin_rays_move_as_the_same_fin_on_a_prescribed_hinge():
     from finray import power
     from finray.mbd.motion import Sinusoid
 
-    amp, psi, omega = 0.4, 0.3, 2 * math.pi
-
-    def fin(a):
-        return FinRays(theta_chord=jnp.array([-0.6, 0.6]), chord=jnp.array([0.35, 0.35]),
-                       amplitude=RayPolynomial((a,)), phase=RayPolynomial((psi,)), omega=omega, thickness=0.1)
-
-    bodies = [Body("body", inertia.ellipsoid(0.5, 0.15, 0.12, 1.0)), Body("caudal", inertia.box(0.3, 0.1, 0.4, 1.0))]
-    at = [-0.5, 0.0, 0.0]
-    deforming = build_model(bodies, [-1, 0], [None, Hinge.at(at, angle=math.pi, mode="fixed")], dim=3)
-    hinged = build_model(bodies, [-1, 0], [None, Hinge.at(at, angle=math.pi, mode="prescribed",
-                                                          law=Sinusoid(amp, omega, psi))], dim=3)
-    n = 20
-    grid = Grid((3 * n, 30, 30), 1 / n, [("periodic", "periodic")] * 3, origin=(-1.5, -0.75, -0.75),
-                dtype=jnp.float64)
+    amp, psi, omega = _TURN["amp"], _TURN["psi"], _TURN["omega"]
+    deforming = _body_and_fin(Hinge.at(_HINGE_AT, angle=math.pi, mode="fixed"))
+    hinged = _body_and_fin(Hinge.at(_HINGE_AT, angle=math.pi, mode="prescribed", law=Sinusoid(amp, omega, psi)))
+    grid = _periodic_box()
     prm = flow.params(grid, nu=0.01)
-    runs = [coupling.simulate_coupled(model, (geo.Ellipsoid(0.5, 0.15, 0.12), fin(a)), grid, prm,
+    runs = [coupling.simulate_coupled(model, (geo.Ellipsoid(0.5, 0.15, 0.12), _turning_fin(a)), grid, prm,
                                       initial_state(model), 0.01, 10, chunk=10)
             for model, a in ((deforming, amp), (hinged, 0.0))]
     (cs_d, hist_d), (cs_h, hist_h) = runs
