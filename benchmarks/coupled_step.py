@@ -6,8 +6,10 @@ on 512 x 256 cells (2 L x 1 L at L/256), and the same eel on the proportions of 
 ``carling-eel`` domain, 8 L x 4 L at L/128 (1024 x 512 cells), where its windows cover a
 realistic share of the grid; 3D: the same 10-body eel made of ellipsoidal segments of round
 cross-section on 192 x 64 x 48 cells (3 L x 1 L x 0.75 L at L/64; its windows hold 16% of the
-cells), and an ellipsoidal body with a deforming caudal fin on 96 x 48 x 48 cells (two
-bodies whose windows together hold as many cells as the grid). Times are the best of a few
+cells) and on the proportions of the shipped ``pufferfish`` domain, 4 L x 2 L x 2 L at L/64
+(256 x 128 x 128 cells; its windows hold 2.2% of them), and an ellipsoidal body with a
+deforming caudal fin on 96 x 48 x 48 cells (two bodies whose windows together hold as many
+cells as the grid). Times are the best of a few
 repeats of a jit-compiled ``lax.scan`` chunk, divided by the number of steps; the two are timed
 alternately, so that a machine shared with other work loads both alike, and the ratio is also
 given pair by pair (median and range), which a load that changes between pairs disturbs less
@@ -201,6 +203,8 @@ def main(argv=None):
     m3e, sh3e = eel10(dim=3)
     g3e = Grid((192 // s, 64 // s, 48 // s), 3 * s / 192, [("periodic",) * 2] * 3, origin=(-1.0, -0.5, -0.375))
     compare("3D eel, 3 L x 1 L x 0.75 L", m3e, sh3e, g3e, 5, 1e-3, repeats=a.repeats, profile=a.profile, top=a.top)
+    g3w = Grid((256 // s, 128 // s, 128 // s), 4 * s / 256, [("periodic",) * 2] * 3, origin=(-1.5, -1.0, -1.0))
+    compare("3D eel, 4 L x 2 L x 2 L", m3e, sh3e, g3w, 5, 1e-3, repeats=a.repeats, profile=a.profile, top=a.top)
     m3, sh3 = fin3d()
     g3 = Grid((96 // s, 48 // s, 48 // s), 2.4 * s / 96, [("periodic",) * 2] * 3, origin=(-1.6, -0.6, -0.6))
     compare("3D fin", m3, sh3, g3, 5, 1e-3, repeats=a.repeats, profile=a.profile, top=a.top)
