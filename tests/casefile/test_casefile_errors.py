@@ -189,6 +189,19 @@ def test_set_may_replace_a_field_that_is_wrong_in_the_file(tmp_path):
         load_case(p, {"time.periods": 2.0})
 
 
+def test_quick_does_not_hide_a_field_that_is_wrong_in_the_file():
+    # the [quick] table replaces the file's cells_per_length, which is a typo: the quick run
+    # reports it (it is the value the full run would read), naming the field and that input
+    bad = MINIMAL.replace("cells_per_length = 10", 'cells_per_length = "lots"')
+    quick = '[quick]\n"domain.cells_per_length" = 16\n'
+    msg = _error(bad + quick, quick=True)
+    assert msg == "case file (without --quick): domain.cells_per_length = 'lots': expected an integer"
+    msg = _error(bad + quick, {"time.periods": 2.0}, quick=True)
+    assert "(without --quick, with --set): domain.cells_per_length = 'lots'" in msg
+    # a --set value fixes it for both runs, as it does without --quick
+    assert load_case(bad + quick, {"domain.cells_per_length": 12}, quick=True).domain.cells_per_length == 12
+
+
 @pytest.mark.parametrize("quick_table", [
     '[quick]\n"domain.cells_per_length" = 16\n"time.periods" = 0.5\n"bodies.B1.hinge.law.amplitude" = 0.25\n',
     '[quick]\ndomain.cells_per_length = 16\ntime.periods = 0.5\nbodies.B1.hinge.law.amplitude = 0.25\n',

@@ -4,7 +4,9 @@
 applies the ``[quick]`` table when asked, then the dotted-key overrides
 (``--set domain.cells_per_length=48``), and validates the result (once, so ``--set`` may
 replace a field that is wrong in the file) against
-:class:`~finray.casefile.schema.CaseSpec`. Every problem is raised as one
+:class:`~finray.casefile.schema.CaseSpec`; with ``[quick]`` applied, the case as the full run
+reads it (the file and the ``--set`` values) is validated too, so that the quick table does not
+hide a wrong field that it replaces. Every problem is raised as one
 :class:`~finray.errors.CaseError` whose lines name the field, the value and what
 was expected; nothing is ever evaluated as code (values of ``--set`` are read as
 TOML literals, else as strings).
@@ -173,8 +175,10 @@ def load_case(source: str | Path, overrides: Mapping[str, Any] | None = None, qu
     folder = Path(source).parent if _is_file_source(source) else None
     table = raw.get("quick")
     note = ""
+    full = None  # the case as it runs without --quick (with the --set values), when --quick changes it
     try:
         if quick and isinstance(table, dict) and table:
+            full = apply_overrides(raw, overrides, what="--set") if overrides else raw
             raw = apply_overrides(raw, quick_overrides(table), what="[quick]")
             note = " (with --quick)"
         if overrides:
@@ -182,9 +186,14 @@ def load_case(source: str | Path, overrides: Mapping[str, Any] | None = None, qu
             note += " (with --set)"
     except CaseError as exc:
         raise CaseError(f"{label}: {exc}") from None
-    # validated once, with the overrides applied: a field that --set replaces may be wrong
-    # in the file (a case file that only runs with its --set values is still rejected without them)
-    return _validate(_resolve_mesh_files(raw, folder), label, note)
+    # validated with the overrides applied: a field that --set replaces may be wrong in the file
+    # (a case file that only runs with its --set values is still rejected without them)
+    spec = _validate(_resolve_mesh_files(raw, folder), label, note)
+    if full is not None:
+        # a field the [quick] table replaces must still be right for the full run: a typo there
+        # is reported by the quick smoke test, not only when the long run starts
+        _validate(_resolve_mesh_files(full, folder), label, " (without --quick" + (", with --set)" if overrides else ")"))
+    return spec
 
 
 def _resolve_mesh_files(raw, folder: Path | None):
