@@ -19,8 +19,15 @@ on the grid in the oblique stream ``(U, -V)``. The two are the same flow; they d
 grid, which resets the faces it newly covers to the plate's velocity each stage. It prints the
 mean force coefficients along and across the stream on both routes (means over t = 4-8 c/U).
 
+``--resolve V`` refines instead the fixed twin in the stream ``(U, -V)``: a plate of fixed
+thickness ``--thickness`` (a fraction of its chord) with ``--chord-cells`` cells along its chord
+(Re = 200). It prints the same coefficients at each resolution: how many cells a plate needs
+along its chord before the force of a stream across it acts normal to it, as on a thin plate,
+and not along the stream, as on the blunt blob a plate of a few cells is on the grid.
+
 Run: ``python benchmarks/thin_plate.py [--cells 2,3,4,6] [--cfl 0.3,0.15]`` (about 15 s a run
-on 2 CPU cores, with compilation); ``--sweep 0.1,0.4,2`` (90 s to 5 min a run).
+on 2 CPU cores, with compilation); ``--sweep 0.1,0.4,2`` (90 s to 5 min a run); ``--resolve 3
+[--chord-cells 8,16,32] [--thickness 0.25]`` (13 s, 40 s and 3 min).
 """
 
 from __future__ import annotations
@@ -113,7 +120,29 @@ def main(argv=None):
     p.add_argument("--cfl", default="0.3,0.15", help="Courant numbers (dt from the CFL limit)")
     p.add_argument("--offsets", default="0,0.5", help="plate centre offsets from a face, in cells")
     p.add_argument("--sweep", default=None, help="sideways speeds V/U: the moving plate against its fixed twin")
+    p.add_argument("--resolve", type=float, default=None, metavar="V",
+                   help="refine the plate fixed in the stream (U, -V) (--chord-cells, --thickness)")
+    p.add_argument("--chord-cells", default="8,16,32", help="with --resolve: cells along the chord")
+    p.add_argument("--thickness", type=float, default=0.25, help="with --resolve: thickness / chord")
     a = p.parse_args(argv)
+    if a.resolve is not None:
+        try:
+            resolutions = [int(x) for x in a.chord_cells.split(",")]
+        except ValueError:
+            p.error(f"--chord-cells expects comma-separated whole numbers, got {a.chord_cells!r}")
+        if not (math.isfinite(a.resolve) and a.resolve >= 0):
+            p.error(f"--resolve expects a sideways speed V/U >= 0, got {a.resolve}")
+        if not all(n >= 4 for n in resolutions):
+            p.error(f"--chord-cells must be at least 4, got {a.chord_cells}")
+        if not 0 < a.thickness <= 1 or any(a.thickness * n < 1 for n in resolutions):
+            p.error(f"--thickness must lie in (0, 1] and give at least one cell at each resolution, got {a.thickness}")
+        print(f"plate of thickness {a.thickness:g} c fixed in the stream (U, -{a.resolve:g} U), Re 200; "
+              f"jax {jax.__version__}, {jax.devices()[0].device_kind}, {platform.machine()}, {os.cpu_count()} cores")
+        print("c/h   cells thick  Cx surface  Cx momentum  Cy surface  Cy momentum")
+        for n in resolutions:
+            fs, fm = sweep_twin(a.resolve, False, cells=a.thickness * n, res=n)
+            print(f"{n:4d}  {a.thickness * n:11g}  {fs[0]:10.4f}  {fm[0]:11.4f}  {fs[1]:10.4f}  {fm[1]:11.4f}", flush=True)
+        return
     try:
         cfls, cells, offsets = ([float(x) for x in getattr(a, k).split(",")] for k in ("cfl", "cells", "offsets"))
     except ValueError:
