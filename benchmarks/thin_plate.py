@@ -114,6 +114,11 @@ def sweep_twin(V: float, moving: bool, cells: float = 2.0, res: int = 20, t_end:
     return mean_coefficients(hist, 0.5 * U * U * c, 0.5 * t_end)
 
 
+def _hardware() -> str:
+    """The line's end that names the software and the machine the figures come from."""
+    return f"jax {jax.__version__}, {jax.devices()[0].device_kind}, {platform.machine()}, {os.cpu_count()} cores"
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--cells", default="2,3,4,6", help="plate thicknesses in cells")
@@ -136,12 +141,12 @@ def main(argv=None):
             p.error(f"--chord-cells must be at least 4, got {a.chord_cells}")
         if not 0 < a.thickness <= 1 or any(a.thickness * n < 1 for n in resolutions):
             p.error(f"--thickness must lie in (0, 1] and give at least one cell at each resolution, got {a.thickness}")
-        print(f"plate of thickness {a.thickness:g} c fixed in the stream (U, -{a.resolve:g} U), Re 200; "
-              f"jax {jax.__version__}, {jax.devices()[0].device_kind}, {platform.machine()}, {os.cpu_count()} cores")
+        print(f"plate of thickness {a.thickness:g} c fixed in the stream (U, -{a.resolve:g} U), Re 200; " + _hardware())
         print("c/h   cells thick  Cx surface  Cx momentum  Cy surface  Cy momentum")
         for n in resolutions:
             fs, fm = sweep_twin(a.resolve, False, cells=a.thickness * n, res=n)
-            print(f"{n:4d}  {a.thickness * n:11g}  {fs[0]:10.4f}  {fm[0]:11.4f}  {fs[1]:10.4f}  {fm[1]:11.4f}", flush=True)
+            print(f"{n:4d}  {a.thickness * n:11g}  {fs[0]:10.4f}  {fm[0]:11.4f}  {fs[1]:10.4f}  {fm[1]:11.4f}",
+                  flush=True)
         return
     try:
         cfls, cells, offsets = ([float(x) for x in getattr(a, k).split(",")] for k in ("cfl", "cells", "offsets"))
@@ -159,7 +164,7 @@ def main(argv=None):
         if not all(math.isfinite(v) and v > 0 for v in speeds):
             p.error(f"--sweep speeds must be positive, got {a.sweep}")
         print(f"plate along a stream, moving sideways at V against its twin fixed in (U, -V); Re 200, c/h = 20; "
-              f"jax {jax.__version__}, {jax.devices()[0].device_kind}, {platform.machine()}, {os.cpu_count()} cores")
+              + _hardware())
         print("V/U   plate     Cx surface  Cx momentum  Cy surface  Cy momentum")
         for v in speeds:
             for moving in (False, True):
@@ -167,8 +172,7 @@ def main(argv=None):
                 print(f"{v:4g}  {'moving' if moving else 'fixed ':6s}  {fs[0]:10.4f}  {fm[0]:11.4f}  {fs[1]:10.4f}  "
                       f"{fm[1]:11.4f}", flush=True)
         return
-    print(f"thin plate across a stream, Re 100, c/h = 20; jax {jax.__version__}, {jax.devices()[0].device_kind}, "
-          f"{platform.machine()}, {os.cpu_count()} cores")
+    print("thin plate across a stream, Re 100, c/h = 20; " + _hardware())
     print("cells  CFL   offset  through-flow/U  ratio to U dt/t  Cd surface  Cd momentum")
     for cfl in cfls:
         for k in cells:

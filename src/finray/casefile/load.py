@@ -192,7 +192,8 @@ def load_case(source: str | Path, overrides: Mapping[str, Any] | None = None, qu
     if full is not None:
         # a field the [quick] table replaces must still be right for the full run: a typo there
         # is reported by the quick smoke test, not only when the long run starts
-        _validate(_resolve_mesh_files(full, folder), label, " (without --quick" + (", with --set)" if overrides else ")"))
+        _validate(_resolve_mesh_files(full, folder), label,
+                  " (without --quick, with --set)" if overrides else " (without --quick)")
     return spec
 
 
