@@ -1,5 +1,5 @@
-"""Command line: ``finray run CASE|FILE.toml``, ``finray new NAME``, ``finray cases``,
-``finray resume|plot|animate DIR``.
+"""Command line: ``finray run CASE|FILE.toml [--dry-run|--estimate]``, ``finray new NAME``,
+``finray cases``, ``finray resume|plot|animate DIR``.
 
 Errors in the input (unknown case, bad parameter, inconsistent model) are printed
 as one line without a traceback, and the exit status is 2.
@@ -82,6 +82,21 @@ def _cmd_run(args) -> int:
         def run(out, ov):
             return case.run(out, quick=args.quick, overrides=ov, progress=progress, **opts)
 
+    if args.dry_run or args.estimate:
+        if is_case_path(args.case):
+            from finray.casefile import load_setup
+
+            def build(ov):
+                return load_setup(args.case, ov, args.quick, label=f"case file {args.case}")
+        else:
+            def build(ov):
+                return case.build(args.quick, ov)
+        runs = [(None, overrides)]
+        if sweep is not None:
+            runs = [(f"{sweep[0]} = {text}", {**overrides, sweep[0]: value}) for text, value in sweep[1]]
+        elif not is_case_path(args.case) and case.sweep is not None and case.sweep[0] not in overrides:
+            runs = [(f"{case.sweep[0]} = {v}", {**overrides, case.sweep[0]: v}) for v in case.sweep[1]]
+        return _dry_run(name, args.quick, runs, check, build, args.estimate)
     out = Path(args.out) if args.out else Path("results") / name
     if sweep is None:
         check(overrides)  # a bad --set fails before the run is announced or its folder made
@@ -95,6 +110,28 @@ def _cmd_run(args) -> int:
             print(f"finray: wrote {out}: {files}", file=sys.stderr)
         return 0
     return _run_sweep(name, out, overrides, sweep, run, progress, check)
+
+
+def _dry_run(name: str, quick: bool, runs, check, build, estimate: bool) -> int:
+    """``finray run ... --dry-run``: each run's input checked and its set-up described, nothing
+    written or run (``--estimate``: one chunk compiled and timed, :func:`finray.preflight.preflight`)."""
+    from finray.preflight import describe, preflight
+
+    for label, ov in runs:
+        where = f"{name}{' (quick)' if quick else ''}" + (f", {label}" if label else "")
+        try:
+            check(ov)
+            setup = build(ov)
+            pf = None if setup is None else preflight(setup, estimate=estimate)
+        except FinrayError as exc:
+            raise type(exc)(f"{label}: {exc}" if label else str(exc)) from None
+        if pf is None:
+            print(f"{where}: parameters checked; a fluid-only validation run, which has no coupled set-up to "
+                  f"describe")
+            continue
+        print(f"{where}: checked as a run checks it before its first step; nothing run or written")
+        print("  " + describe(pf).replace("\n", "\n  "))
+    return 0
 
 
 def _check_writable(out: Path) -> None:
@@ -231,6 +268,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--snapshots", type=int, metavar="N",
                    help="save the fields at N evenly spaced times (default: the end)")
     r.add_argument("--checkpoint-every", type=int, metavar="CHUNKS", help="chunks between checkpoints (default 10)")
+    r.add_argument("--dry-run", action="store_true",
+                   help="check the input and the swimmer on the grid as the run does before its first step, print "
+                        "the grid, bodies, time steps and windows; run and write nothing")
+    r.add_argument("--estimate", action="store_true",
+                   help="--dry-run, and compile and time a few coupled steps: seconds per step, memory of a "
+                        "compiled chunk, the run's expected wall time on this machine")
     r.set_defaults(func=_cmd_run)
     rs = sub.add_parser("resume", help="continue an interrupted run from its last checkpoint, then report")
     rs.add_argument("dir", help="the run folder")

@@ -51,7 +51,7 @@ from finray.mbd.projection import momentum_projection
 from finray.mbd.state import State, impose_prescribed
 
 __all__ = ["CoupledState", "CoupledInfo", "advance_configuration", "face_weights", "grid_inertia", "grid_momentum",
-           "coupled_step", "run_coupled", "density_ratios", "validate_swimmer", "simulate_coupled", "fill_masks",
+           "coupled_step", "run_coupled", "density_ratios", "validate_swimmer", "check_coupled_run", "simulate_coupled", "fill_masks",
            "moves_freely", "initial_fluid", "check_mirror_symmetry", "mirror_signs", "mirror_vectors",
            "mirror_matrices"]
 
@@ -711,6 +711,37 @@ def _follow_axes(follow, d: int):
     return f if any(f) else None
 
 
+def check_coupled_run(model: Model, shapes: Sequence, grid: Grid, prm: flow.FlowParams, state: State, dt: float,
+                      config: flow.StepConfig = flow.StepConfig(), fluid: flow.FlowState | None = None, frame=None,
+                      follow=None, follow_time: float | None = None, windows: win.WindowPlan | None = None,
+                      symmetry=()) -> win.WindowPlan:
+    """The host-side checks :func:`simulate_coupled` makes before anything is compiled (the
+    swimmer, :func:`validate_swimmer`; the time step against the viscous limit; the followed
+    axes against the symmetry planes); raises :class:`ModelError` naming what is wrong and
+    returns the run's window plan. ``finray run --dry-run`` makes the same checks."""
+    shapes = tuple(shapes)
+    d = grid.ndim
+    frame = np.zeros(d) if frame is None else np.asarray(frame, dtype=float)
+    plan = windows if windows is not None else win.plan_windows(grid, shapes, lift=config.lift, names=model.names,
+                                                                symmetry=symmetry)
+    validate_swimmer(model, shapes, grid, state, frame=frame, windows=plan, mask_shift=config.mask_shift,
+                     symmetry=symmetry)
+    if not (np.isfinite(dt) and dt > 0):
+        raise ModelError(f"time step must be positive, got {dt}")
+    dt_visc = float(flow._dt_limits((fluid or flow.initial_state(grid)).u, grid, prm)[1])
+    if dt > dt_visc * 1.0000001:
+        raise ModelError(f"dt = {dt:.4g} exceeds the viscous stability limit {dt_visc:.4g}")
+    axes = _follow_axes(follow, d)
+    normal = [a for a, _ in plan.mirror if axes is not None and axes[a]]
+    if normal:
+        a = normal[0]
+        raise ModelError(f"the frame cannot follow the swimmer along {'xyz'[a]}: that axis is normal to a "
+                         f"symmetry plane, which must stay where the bodies' origins are")
+    if follow_time is not None and not (np.isfinite(follow_time) and follow_time > 0):
+        raise ModelError(f"follow_time must be positive, got {follow_time}")
+    return plan
+
+
 def simulate_coupled(model: Model, shapes: Sequence, grid: Grid, prm: flow.FlowParams, state: State,
                      dt: float, n_steps: int, chunk: int = 100, config: flow.StepConfig = flow.StepConfig(),
                      fluid: flow.FlowState | None = None, callback=None, start: CoupledState | None = None,
@@ -746,24 +777,9 @@ def simulate_coupled(model: Model, shapes: Sequence, grid: Grid, prm: flow.FlowP
     if start is not None:
         state, fluid = start.mbd, start.fluid
     frame0 = np.zeros(d) if start is None or start.frame is None else np.asarray(start.frame, dtype=float)
-    plan = windows if windows is not None else win.plan_windows(grid, shapes, lift=config.lift, names=model.names,
-                                                                symmetry=symmetry)
-    validate_swimmer(model, shapes, grid, state, frame=frame0, windows=plan, mask_shift=config.mask_shift,
-                     symmetry=symmetry)
-    if not (np.isfinite(dt) and dt > 0):
-        raise ModelError(f"time step must be positive, got {dt}")
-    dt_adv, dt_visc = (float(x) for x in flow._dt_limits(
-        (fluid or flow.initial_state(grid)).u, grid, prm))
-    if dt > dt_visc * 1.0000001:
-        raise ModelError(f"dt = {dt:.4g} exceeds the viscous stability limit {dt_visc:.4g}")
+    plan = check_coupled_run(model, shapes, grid, prm, state, dt, config, fluid=fluid, frame=frame0, follow=follow,
+                             follow_time=follow_time, windows=windows, symmetry=symmetry)
     axes = _follow_axes(follow, d)
-    normal = [a for a, _ in plan.mirror if axes is not None and axes[a]]
-    if normal:
-        a = normal[0]
-        raise ModelError(f"the frame cannot follow the swimmer along {'xyz'[a]}: that axis is normal to a "
-                         f"symmetry plane, which must stay where the bodies' origins are")
-    if follow_time is not None and not (np.isfinite(follow_time) and follow_time > 0):
-        raise ModelError(f"follow_time must be positive, got {follow_time}")
     ratios = density_ratios(model)
     if start is None and fluid is None:
         fluid = initial_fluid(model, shapes, grid, state, frame=frame0, mask_shift=config.mask_shift)
