@@ -585,10 +585,9 @@ def check_mirror_symmetry(model: Model, shapes: Sequence, grid: Grid, state: Sta
     Free degrees of freedom that the mirror reverses receive no load and keep no velocity."""
     d = grid.ndim
     rng = np.random.default_rng(0)
+    grid_frame = None if frame is None else jnp.asarray(frame)
     for dt_ in _MIRROR_TIMES:
-        poses = np.array(_start_poses(model, state._replace(t=state.t + dt_)), dtype=float)
-        if frame is not None:
-            poses[:, :d, d] -= np.asarray(frame, dtype=float)
+        poses = np.array(_start_poses(model, state._replace(t=state.t + dt_), grid_frame), dtype=float)
         for j, shape in enumerate(shapes):
             if shape is None:
                 continue

@@ -454,15 +454,14 @@ def fluid_energy(model: Model, shapes: Sequence, grid, cs, prm, mask_shift: floa
     """
     from finray.bodies.raster import body_masks, union_of
     from finray.bodies.window import mirror_planes
+    from finray.coupling import grid_poses
     from finray.fluid import diagnostics
 
     whole = prm.rho * 2.0 ** len(mirror_planes(grid, symmetry))  # the planes are checked first
-    d = model.dim
-    kin = forward_kinematics(model, cs.mbd)
-    poses = kin.poses
+    poses = forward_kinematics(model, cs.mbd).poses
     frame = getattr(cs, "frame", None)
     if frame is not None:
-        poses = poses.at[:, :d, d].add(-jnp.asarray(frame, poses.dtype))
+        poses = grid_poses(model, poses, frame)
     un = union_of(grid, body_masks(grid, shapes, poses, cs.mbd.t, shift=mask_shift))
     u = cs.fluid.u
     return FluidEnergy(whole * diagnostics.kinetic_energy(u, grid, un.chi_face),
