@@ -96,8 +96,13 @@ def _cmd_run(args) -> int:
             runs = [(f"{sweep[0]} = {text}", {**overrides, sweep[0]: value}) for text, value in sweep[1]]
         elif not is_case_path(args.case) and case.sweep is not None and case.sweep[0] not in overrides:
             runs = [(f"{case.sweep[0]} = {v}", {**overrides, case.sweep[0]: v}) for v in case.sweep[1]]
-        return _dry_run(name, args.quick, runs, check, build, args.estimate)
+        out = Path(args.out) if args.out else Path("results") / name
+        return _dry_run(name, args.quick, runs, check, build, args.estimate, out, args.force)
     out = Path(args.out) if args.out else Path("results") / name
+    if not args.force:
+        held = _previous_run(out)
+        if held:
+            raise FinrayError(held)
     if sweep is None:
         check(overrides)  # a bad --set fails before the run is announced or its folder made
         _check_writable(out)
@@ -112,9 +117,41 @@ def _cmd_run(args) -> int:
     return _run_sweep(name, out, overrides, sweep, run, progress, check)
 
 
-def _dry_run(name: str, quick: bool, runs, check, build, estimate: bool) -> int:
+def _previous_run(out: Path) -> str | None:
+    """Why ``finray run`` into ``out`` would replace a run that is there (None: no run there).
+
+    A fresh run clears its folder's outputs, checkpoint included, so a folder that holds a run
+    (``run.json``, or the ``summary.json`` of a run without a checkpoint) or a sweep
+    (``sweep.json``, or runs in its ``key=value`` sub-folders) is not run into without
+    ``--force``; an unfinished run is pointed to ``finray resume``."""
+    from finray.cases import SWEEP
+    from finray.runner import RUN_JSON
+
+    if not out.is_dir():
+        return None
+    hint = "give --force to replace it, or --out DIR to run elsewhere"
+    if (out / SWEEP).exists() or any((sub / RUN_JSON).exists() for sub in out.iterdir() if sub.is_dir()):
+        return f"{out} holds a sweep (or runs in its sub-folders): continue an unfinished sweep with 'finray resume {out}', or {hint}"
+    path = out / RUN_JSON
+    if not path.exists():  # a run without a driver (fluid validation, vacuum) leaves its summary
+        return f"{out} holds a finished run (summary.json): {hint}" if (out / "summary.json").exists() else None
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+        status, step, n = meta.get("status"), meta.get("step"), meta.get("n_steps")
+    except (OSError, ValueError, AttributeError):
+        return f"{out} holds a run whose {RUN_JSON} cannot be read: {hint}"
+    if status == "complete":
+        return f"{out} holds a finished run ({n} steps): {hint}"
+    ckpt = meta.get("checkpoint_step")
+    return (f"{out} holds an unfinished run (status {status!r} at step {step}/{n}"
+            + (f", last checkpoint at step {ckpt}" if ckpt else "")
+            + f"): continue it with 'finray resume {out}', or {hint}")
+
+
+def _dry_run(name: str, quick: bool, runs, check, build, estimate: bool, out: Path, force: bool) -> int:
     """``finray run ... --dry-run``: each run's input checked and its set-up described, nothing
-    written or run (``--estimate``: one chunk compiled and timed, :func:`finray.preflight.preflight`)."""
+    written or run (``--estimate``: one chunk compiled and timed, :func:`finray.preflight.preflight`).
+    The last line says whether the output folder holds a run that the run would refuse to replace."""
     from finray.preflight import describe, preflight
 
     for label, ov in runs:
@@ -131,6 +168,9 @@ def _dry_run(name: str, quick: bool, runs, check, build, estimate: bool) -> int:
             continue
         print(f"{where}: checked as a run checks it before its first step; nothing run or written")
         print("  " + describe(pf).replace("\n", "\n  "))
+    held = _previous_run(out)
+    if held:
+        print(f"output: {held}" if not force else f"output: {out} holds a run, which --force would replace")
     return 0
 
 
@@ -268,6 +308,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--snapshots", type=int, metavar="N",
                    help="save the fields at N evenly spaced times (default: the end)")
     r.add_argument("--checkpoint-every", type=int, metavar="CHUNKS", help="chunks between checkpoints (default 10)")
+    r.add_argument("--force", action="store_true",
+                   help="run into an output folder that holds a run or a sweep, replacing it (checkpoint included)")
     r.add_argument("--dry-run", action="store_true",
                    help="check the input and the swimmer on the grid as the run does before its first step, print "
                         "the grid, bodies, time steps and windows; run and write nothing")
