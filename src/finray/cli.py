@@ -82,6 +82,7 @@ def _cmd_run(args) -> int:
         def run(out, ov):
             return case.run(out, quick=args.quick, overrides=ov, progress=progress, **opts)
 
+    out = Path(args.out) if args.out else Path("results") / name
     if args.dry_run or args.estimate:
         if is_case_path(args.case):
             from finray.casefile import load_setup
@@ -96,9 +97,7 @@ def _cmd_run(args) -> int:
             runs = [(f"{sweep[0]} = {text}", {**overrides, sweep[0]: value}) for text, value in sweep[1]]
         elif not is_case_path(args.case) and case.sweep is not None and case.sweep[0] not in overrides:
             runs = [(f"{case.sweep[0]} = {v}", {**overrides, case.sweep[0]: v}) for v in case.sweep[1]]
-        out = Path(args.out) if args.out else Path("results") / name
         return _dry_run(name, args.quick, runs, check, build, args.estimate, out, args.force)
-    out = Path(args.out) if args.out else Path("results") / name
     if not args.force:
         held = _previous_run(out)
         if held:
@@ -131,7 +130,8 @@ def _previous_run(out: Path) -> str | None:
         return None
     hint = "give --force to replace it, or --out DIR to run elsewhere"
     if (out / SWEEP).exists() or any((sub / RUN_JSON).exists() for sub in out.iterdir() if sub.is_dir()):
-        return f"{out} holds a sweep (or runs in its sub-folders): continue an unfinished sweep with 'finray resume {out}', or {hint}"
+        return (f"{out} holds a sweep (or runs in its sub-folders): continue an unfinished sweep with "
+                f"'finray resume {out}', or {hint}")
     path = out / RUN_JSON
     if not path.exists():  # a run without a driver (fluid validation, vacuum) leaves its summary
         return f"{out} holds a finished run (summary.json): {hint}" if (out / "summary.json").exists() else None
