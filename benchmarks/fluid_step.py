@@ -77,6 +77,14 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="coarse (CI) resolutions")
     ap.add_argument("--perf", action="store_true", help="only the cost per cell and step")
+    ap.add_argument("--size2d", type=int, metavar="N",
+                    help="cells per side of the 2D cost grids (default 1024, 256 with --quick)")
+    ap.add_argument("--size3d", type=int, nargs="+", metavar="N",
+                    help="cells per side of the 3D cost grids, one or more (default 128, 32 with --quick; the "
+                         "GPU aim of issue 3 is at 256 or more)")
+    ap.add_argument("--configs", nargs="+", metavar="NAME", choices=["default", "refine1", "refine0", "one_projection"],
+                    help="step variants to time (default all four; the floor, the icoFoam ratio and its "
+                         "variants need 'default')")
     ap.add_argument("--dtype", default="float32", choices=["float32", "float64"])
     ap.add_argument("--no-icofoam", action="store_true", help="skip the OpenFOAM icoFoam comparison")
     ap.add_argument("--icofoam-steps", type=int, default=10, help="icoFoam steps (the first 2 untimed)")
@@ -110,6 +118,9 @@ def main(argv=None):
         odd = [r for r in args.sphere if abs(r * lyz / 2 - round(r * lyz / 2)) > 1e-9]
         if odd:
             ap.error(f"--quarter needs D/h * LYZ / 2 to be a whole number of cells; not so for D/h = {odd}")
+    small = [n for n in ([] if args.size2d is None else [args.size2d]) + (args.size3d or []) if n < 8]
+    if small:
+        ap.error(f"--size2d and --size3d need at least 8 cells per side, got {small[0]}")
     dtype = jnp.dtype(args.dtype)
     print(json.dumps({"device": str(jax.devices()[0]), "platform": platform.platform(),
                       "processor": cpu_model(), "jax": jax.__version__,
@@ -130,23 +141,27 @@ def main(argv=None):
                                 t_end=args.sphere_t_end, progress=progress), t0)
         return 0
 
-    big2d = (256, 256) if args.quick else (1024, 1024)
-    big3d = (32, 32, 32) if args.quick else (128, 128, 128)  # the issue's 3D case
+    n2 = args.size2d or (256 if args.quick else 1024)
+    big2d = (n2, n2)
+    big3ds = [(n, n, n) for n in (args.size3d or [32 if args.quick else 128])]  # the issue's 3D case: 128
     from finray.fluid.flow import ONE_PROJECTION, StepConfig
     configs = {"default": StepConfig(), "refine1": StepConfig(refine=1), "refine0": StepConfig(refine=0),
                "one_projection": StepConfig(time_scheme=ONE_PROJECTION)}
+    if args.configs:
+        configs = {k: v for k, v in configs.items() if k in args.configs}
     cost = {}
-    for shape, bcs, label in [
-        (big2d, None, "cavity walls (DCT x DCT)"),
-        (big2d, [("periodic", "periodic")] * 2, "periodic (FFT x FFT)"),
-        (big3d, None, "3D cavity walls (DCT^3)"),
-    ]:
+    grids = [(big2d, None, "cavity walls (DCT x DCT)"), (big2d, [("periodic", "periodic")] * 2, "periodic (FFT x FFT)")]
+    grids += [(b, None, f"3D cavity walls (DCT^3, {b[0]}^3)" if len(big3ds) > 1 else "3D cavity walls (DCT^3)")
+              for b in big3ds]
+    for shape, bcs, label in grids:
         for name, cfg in configs.items():
             t0 = time.perf_counter()
             res = V.step_cost(shape, bcs, dtype=dtype, config=cfg, repeats=5)  # best of 5
             res["step"] = f"{name} ({cfg.time_scheme}, refine={cfg.refine})"
             cost[(label, name)] = res
             show(f"step_cost {label}", res, t0)
+        if "default" not in configs or "one_projection" not in configs:
+            continue
         # the floor the transforms set: the default RK2 step makes two exact solves, the
         # one-projection step one
         t0 = time.perf_counter()
@@ -158,8 +173,9 @@ def main(argv=None):
         res["default_over_one_projection"] = (cost[(label, "default")]["ns_per_cell_step"]
                                               / cost[(label, "one_projection")]["ns_per_cell_step"])
         show(f"solve_cost {label}", res, t0)
-    if args.no_icofoam:
-        print(json.dumps({"case": "icoFoam", "status": "skipped (--no-icofoam)"}), flush=True)
+    if args.no_icofoam or "default" not in configs:
+        why = "--no-icofoam" if args.no_icofoam else "no 'default' in --configs"
+        print(json.dumps({"case": "icoFoam", "status": f"skipped ({why})"}), flush=True)
     else:
         walls = "cavity walls (DCT x DCT)"
         compare_icofoam(big2d[0], cost[(walls, "default")], args.icofoam_steps, args.icofoam_np,
