@@ -171,6 +171,9 @@ def _assert_benchmark_refuses(script, args, says):
     ("fluid_step.py", ["--sphere", "10", "--sphere-domain", "4", "6"], "need X0 >= 1, LX >= X0 + 2 and LYZ >= 1.5"),
     ("fluid_step.py", ["--sphere", "10", "--sphere-t-end", "0"], "--sphere-t-end must be positive, got 0"),
     ("fluid_step.py", ["--quarter"], "--quarter, --sphere-domain, --sphere-upstream and --sphere-t-end go with --sphere"),
+    ("fluid_step.py", ["--perf", "--size3d", "128", "4"], "--size2d and --size3d need at least 8 cells per side, got 4"),
+    ("fluid_step.py", ["--perf", "--size2d", "0"], "need at least 8 cells per side, got 0"),
+    ("fluid_step.py", ["--perf", "--configs", "fast"], "invalid choice: 'fast'"),
     ("oscillating_cylinder.py", ["--res", "24", "2", "--half"], "--res: cells per diameter must be at least 4, got [24, 2]"),
 ])
 def test_drag_and_plate_benchmarks_bad_input(script, args, says):
