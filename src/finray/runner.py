@@ -596,6 +596,24 @@ class _Run:
 LOCK = ".run.lock"
 
 
+def lock_holder(out: Path) -> int | None:
+    """The process id of another live process that holds the run folder's lock (None: none does;
+    a lock left by a killed run is stale)."""
+    try:
+        pid = int((Path(out) / LOCK).read_text().strip() or 0)
+    except (OSError, ValueError):
+        return None
+    if pid <= 0 or pid == os.getpid():
+        return None
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return None
+    except PermissionError:
+        pass
+    return pid
+
+
 @contextlib.contextmanager
 def _exclusive(out: Path):
     """One driver per run folder: a lock file with the writer's process id (stale ones are taken over)."""
@@ -605,19 +623,8 @@ def _exclusive(out: Path):
             fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
             break
         except FileExistsError:
-            try:
-                pid = int(lock.read_text().strip() or 0)
-            except (OSError, ValueError):
-                pid = 0
-            alive = pid > 0 and pid != os.getpid()
-            if alive:
-                try:
-                    os.kill(pid, 0)
-                except ProcessLookupError:
-                    alive = False
-                except PermissionError:
-                    pass
-            if alive:
+            pid = lock_holder(out)
+            if pid is not None:
                 raise FinrayError(f"{out} is being written by process {pid}: stop it first (or wait for it)")
             lock.unlink(missing_ok=True)  # left by a killed run
     else:

@@ -43,3 +43,16 @@ def test_a_sweep_folder_is_not_run_into(tmp_path, capsys):
     (out / "st=0.3" / "run.json").write_text(json.dumps({"status": "complete", "step": 10, "n_steps": 10}))
     assert main(["run", "three-link", "--quick", "--quiet", "--out", str(out)]) == 2
     assert "holds a sweep" in capsys.readouterr().err
+
+
+def test_a_folder_being_written_is_named_as_such(tmp_path, capsys):
+    import os
+
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "run.json").write_text(json.dumps({"status": "running", "step": 50, "n_steps": 500}))
+    (out / ".run.lock").write_text(str(os.getppid()))  # a live process holds the folder
+    for force in ([], ["--force"]):  # --force does not take it: nothing of the run there is touched
+        assert main(["run", "three-link", "--quick", "--quiet", "--out", str(out), *force]) == 2
+        assert f"is being written by a run in progress (process {os.getppid()})" in capsys.readouterr().err
+        assert sorted(p.name for p in out.iterdir()) == [".run.lock", "run.json"]
