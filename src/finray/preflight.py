@@ -23,10 +23,13 @@ import math
 import time
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from finray import coupling
+from finray.fluid import flow
 from finray.fluid.grid import face_name
+from finray.fluid.validation import compiled_bytes
 from finray.setup import CoupledSetup
 
 __all__ = ["Preflight", "preflight", "describe"]
@@ -96,8 +99,6 @@ def preflight(setup: CoupledSetup, estimate: bool = False, steps: int = 10) -> P
     t_begin = time.perf_counter()
     plan = coupling.check_coupled_run(s.model, s.shapes, g, s.flow, s.state, s.dt, s.config, follow=s.follow,
                                       follow_time=s.period, symmetry=s.symmetry)
-    from finray.fluid import flow
-
     dt_visc = float(flow._dt_limits(flow.initial_state(g).u, g, s.flow)[1])
     shaped = [j for j, sh in enumerate(s.shapes) if sh is not None]
     thick = []
@@ -121,14 +122,12 @@ def preflight(setup: CoupledSetup, estimate: bool = False, steps: int = 10) -> P
     cs = initial_coupled_state(s)
     checks_s = time.perf_counter() - t_begin
     if cs.frame is None:
-        cs = cs._replace(frame=jax.numpy.zeros((g.ndim,)))
+        cs = cs._replace(frame=jnp.zeros((g.ndim,)))
     ratios = coupling.density_ratios(s.model)
     t_c = time.perf_counter()
     compiled = coupling._run_chunk.lower(cs, s.dt, s.model, tuple(s.shapes), g, s.flow, n, s.config, ratios,
                                          plan).compile()
     compile_s = time.perf_counter() - t_c
-    from finray.fluid.validation import compiled_bytes
-
     nbytes = compiled_bytes(compiled)
     warm = jax.block_until_ready(compiled(cs, s.dt, s.model, tuple(s.shapes), g, s.flow, ratios)[0])
     t_r = time.perf_counter()
