@@ -3,7 +3,7 @@
 # NumPy and SciPy (and pytest for step 3); nothing is installed, nothing is fetched:
 #
 #     bash benchmarks/device_check.sh [OUT_DIR]        # from the repository root
-#     QUICK=1 bash benchmarks/device_check.sh /tmp/dc  # the same at CI sizes, to try it on a CPU
+#     QUICK=1 bash benchmarks/device_check.sh dc-quick  # the same at CI sizes, to try it on a CPU
 #
 # Each step is time-boxed (about 9 minutes in all, less on a fast GPU); its output goes to the
 # screen and to OUT_DIR (default ./device-check):
