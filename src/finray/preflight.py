@@ -92,8 +92,11 @@ def preflight(setup: CoupledSetup, estimate: bool = False, steps: int = 10) -> P
     Raises :class:`~finray.errors.ModelError` with the run's own message where the run would
     stop before its first step. ``estimate``: also compile and time ``min(chunk, steps)`` steps.
     """
+    from finray.errors import FinrayError
     from finray.runner import initial_coupled_state
 
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise FinrayError(f"preflight: steps is the number of steps to time, a whole number >= 1, got {steps!r}")
     s = setup
     g = s.grid
     t_begin = time.perf_counter()
@@ -118,7 +121,7 @@ def preflight(setup: CoupledSetup, estimate: bool = False, steps: int = 10) -> P
         device=str(jax.devices()[0]))
     if not estimate:
         return pf
-    n = max(1, min(int(s.chunk), int(steps), int(s.n_steps)))
+    n = max(1, min(int(s.chunk), int(steps), int(s.n_steps)))  # a run of fewer steps times them all
     cs = initial_coupled_state(s)
     checks_s = time.perf_counter() - t_begin
     if cs.frame is None:

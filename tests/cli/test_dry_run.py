@@ -6,6 +6,7 @@ import math
 
 import pytest
 
+from finray import FinrayError
 from finray.cases import get_case
 from finray.cli import main
 from finray.preflight import describe, preflight
@@ -66,3 +67,10 @@ def test_estimate_times_the_coupled_step_and_adds_the_start():
     assert "ms per step" in describe(pf)
     plain = preflight(setup)
     assert plain.step_s is None and "ms per step" not in describe(plain)
+
+
+@pytest.mark.parametrize("steps", [0, -3, 2.5, True])
+def test_estimate_refuses_a_number_of_steps_that_is_not_a_whole_positive_number(steps):
+    setup = get_case("three-link").build(quick=True)
+    with pytest.raises(FinrayError, match=f"whole number >= 1, got {steps!r}"):
+        preflight(setup, estimate=True, steps=steps)
