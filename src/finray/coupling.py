@@ -51,8 +51,8 @@ from finray.mbd.projection import momentum_projection
 from finray.mbd.state import State, impose_prescribed
 
 __all__ = ["CoupledState", "CoupledInfo", "advance_configuration", "face_weights", "grid_inertia", "grid_momentum",
-           "coupled_step", "run_coupled", "density_ratios", "validate_swimmer", "check_coupled_run", "simulate_coupled", "fill_masks",
-           "moves_freely", "initial_fluid", "check_mirror_symmetry", "mirror_signs", "mirror_vectors",
+           "coupled_step", "run_coupled", "density_ratios", "validate_swimmer", "check_coupled_run", "simulate_coupled",
+           "fill_masks", "moves_freely", "initial_fluid", "check_mirror_symmetry", "mirror_signs", "mirror_vectors",
            "mirror_matrices"]
 
 

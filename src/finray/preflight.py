@@ -117,7 +117,7 @@ def preflight(setup: CoupledSetup, estimate: bool = False, steps: int = 10) -> P
         period=None if s.period is None else float(s.period), dt_viscous=dt_visc,
         window_size=tuple(int(n) for n in plan.size), window_cells=int(plan.count * np.prod(plan.size)),
         band=int(plan.band), follow=None if s.follow is None else tuple(bool(f) for f in s.follow),
-        symmetry=tuple(str(x) if isinstance(x, str) else f"{'xyz'[x[0]]}{'-+'[x[1]]}" for x in s.symmetry),
+        symmetry=tuple(str(x) if isinstance(x, str) else face_name(*x) for x in s.symmetry),
         device=str(jax.devices()[0]))
     if not estimate:
         return pf

@@ -50,7 +50,7 @@ from finray import coupling
 from finray.bodies.raster import body_masks
 from finray.errors import FinrayError, ModelError, RunInterrupted
 from finray.fluid import diagnostics
-from finray.fluid.grid import cell_average
+from finray.fluid.grid import cell_average, face_name
 from finray.io import vtk
 from finray.io.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from finray.io.hdf5 import H5_ERRORS, TimeSeriesH5
@@ -685,7 +685,7 @@ def run_setup(setup: CoupledSetup, out_dir: Path, *, progress: bool = True, chec
             "dt": setup.dt, "n_steps": setup.n_steps, "chunk": setup.chunk, "t_start": float(np.asarray(setup.state.t)),
             "t_end": setup.t_end, "period": setup.period, "body_length": setup.body_length,
             "grid": {"shape": list(g.shape), "h": g.h, "origin": list(g.origin), "dtype": str(g.dtype),
-                     "symmetry": [f if isinstance(f, str) else f"{'xyz'[f[0]]}{'-+'[f[1]]}" for f in setup.symmetry]},
+                     "symmetry": [f if isinstance(f, str) else face_name(*f) for f in setup.symmetry]},
             "options": {"checkpoint_every": int(checkpoint_every), "checkpoint_seconds": float(checkpoint_seconds),
                         "snapshots": int(snapshots), "period_snapshots": int(period_snapshots)},
             "files": {"timeseries": TIMESERIES, "timeseries_h5": TIMESERIES_H5, "checkpoint": CHECKPOINT,
