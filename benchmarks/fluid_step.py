@@ -5,6 +5,8 @@
     .venv/bin/python benchmarks/fluid_step.py --quick    # CI resolutions, a minute or two
     .venv/bin/python benchmarks/fluid_step.py --sphere 10 14 20   # only the sphere, at D/h = 10, 14, 20
     .venv/bin/python benchmarks/fluid_step.py --sphere 20 28 --quarter   # the same in a quarter domain
+    .venv/bin/python benchmarks/fluid_step.py --cylinder 16 24 32   # only the Re = 100 cylinder, at D/h = 16, 24, 32
+    .venv/bin/python benchmarks/fluid_step.py --cylinder 16 --cylinder-upstream 8 --cylinder-domain 24 16 --advection quick
 
 Prints one JSON object per item (keys as in the summary.json of issue 3) and the device used.
 Side by side, in the same run, OpenFOAM's ``icoFoam`` on its lid-driven cavity tutorial with the
@@ -101,7 +103,33 @@ def main(argv=None):
                     help="with --sphere: distance of the centre from the inflow in diameters (default 3)")
     ap.add_argument("--sphere-t-end", type=float, default=25.0, metavar="T",
                     help="with --sphere: simulated time in D/U (default 25)")
+    ap.add_argument("--cylinder", type=int, nargs="+", metavar="D_OVER_H",
+                    help="only the Re = 100 cylinder, at these cells per diameter (a grid-convergence study)")
+    ap.add_argument("--cylinder-domain", type=float, nargs=2, default=[28.0, 16.0], metavar=("LX", "LY"),
+                    help="with --cylinder: domain length and width in diameters (default 28 16)")
+    ap.add_argument("--cylinder-upstream", type=float, default=12.0, metavar="X0",
+                    help="with --cylinder: distance of the centre from the inflow in diameters (default 12)")
+    ap.add_argument("--cylinder-t-end", type=float, default=100.0, metavar="T",
+                    help="with --cylinder: simulated time in D/U, statistics over its last third (default 100)")
+    ap.add_argument("--advection", default="central", choices=["quick", "central", "upwind"],
+                    help="with --cylinder: the convection scheme (default central, the validation set-up; "
+                         "quick is the solver's default)")
     args = ap.parse_args(argv)
+    cylinder_only = ("cylinder_domain", "cylinder_upstream", "cylinder_t_end", "advection")
+    if not args.cylinder and any(getattr(args, o) != ap.get_default(o) for o in cylinder_only):
+        ap.error("--cylinder-domain, --cylinder-upstream, --cylinder-t-end and --advection go with --cylinder")
+    if args.cylinder and args.sphere:
+        ap.error("give --cylinder or --sphere, not both")
+    if args.cylinder:
+        clx, cly = args.cylinder_domain
+        cx0 = args.cylinder_upstream
+        if min(args.cylinder) < 4:
+            ap.error(f"--cylinder needs at least 4 cells per diameter, got {min(args.cylinder)}")
+        if not (cx0 >= 1.0 and clx >= cx0 + 2.0 and cly >= 2.0):
+            ap.error(f"--cylinder-domain and --cylinder-upstream need X0 >= 1, LX >= X0 + 2 and LY >= 2 "
+                     f"(diameters), got LX {clx:g}, LY {cly:g}, X0 {cx0:g}")
+        if not args.cylinder_t_end > 0:
+            ap.error(f"--cylinder-t-end must be positive, got {args.cylinder_t_end:g}")
     if args.sphere and min(args.sphere) < 4:
         ap.error(f"--sphere needs at least 4 cells per diameter, got {min(args.sphere)}")
     sphere_only = ("quarter", "sphere_domain", "sphere_upstream", "sphere_t_end")
@@ -125,6 +153,21 @@ def main(argv=None):
     print(json.dumps({"device": str(jax.devices()[0]), "platform": platform.platform(),
                       "processor": cpu_model(), "jax": jax.__version__,
                       "cpu_count": __import__("os").cpu_count()}), flush=True)
+
+    if args.cylinder:
+        for res in args.cylinder:
+            t0 = time.perf_counter()
+
+            def progress(t, t_end, steps, t0=t0, res=res):
+                wall = time.perf_counter() - t0
+                eta = wall * (t_end - t) / max(t, 1e-12)
+                print(f"  cylinder D/h={res}: t = {t:.2f} of {t_end:g}, {steps} steps, "
+                      f"{wall:.0f} s, ETA {eta:.0f} s", file=sys.stderr, flush=True)
+
+            show(f"cylinder-re100 D/h={res}",
+                 V.cylinder_re100(res=res, dtype=dtype, lx=clx, ly=cly, upstream=cx0, t_end=args.cylinder_t_end,
+                                  advection=args.advection, progress=progress), t0)
+        return 0
 
     if args.sphere:
         for res in args.sphere:

@@ -174,6 +174,11 @@ def _assert_benchmark_refuses(script, args, says):
     ("fluid_step.py", ["--perf", "--size3d", "128", "4"], "--size2d and --size3d need at least 8 cells per side, got 4"),
     ("fluid_step.py", ["--perf", "--size2d", "0"], "need at least 8 cells per side, got 0"),
     ("fluid_step.py", ["--perf", "--configs", "fast"], "invalid choice: 'fast'"),
+    ("fluid_step.py", ["--cylinder", "3"], "--cylinder needs at least 4 cells per diameter, got 3"),
+    ("fluid_step.py", ["--cylinder", "16", "--cylinder-upstream", "27"], "need X0 >= 1, LX >= X0 + 2 and LY >= 2"),
+    ("fluid_step.py", ["--cylinder", "16", "--cylinder-t-end", "-1"], "--cylinder-t-end must be positive, got -1"),
+    ("fluid_step.py", ["--advection", "quick"], "go with --cylinder"),
+    ("fluid_step.py", ["--cylinder", "16", "--sphere", "10"], "give --cylinder or --sphere, not both"),
     ("oscillating_cylinder.py", ["--res", "24", "2", "--half"], "--res: cells per diameter must be at least 4, got [24, 2]"),
 ])
 def test_drag_and_plate_benchmarks_bad_input(script, args, says):

@@ -7,7 +7,10 @@
   Wu & Shu 2009: 1.565 and 2.31 D), as collected in the reference notes (cases.md).
 """
 
+import pytest
+
 from finray.fluid import validation
+from finray.fluid.grid import FluidError
 
 
 def test_cavity_re100_centrelines_vs_ghia():
@@ -39,3 +42,10 @@ def test_cylinder_re40_drag_and_wake_coarse():
     # divergence after every projection, dimensionless |div u| h / U (absolute: ~1.6e-5 at h = 0.1;
     # float32 round-off of a difference quotient is ~ eps |u| / h, see docs/fluid.md)
     assert r["max_divergence"] * 0.1 / 1.0 < 1e-5, r
+
+
+def test_cylinder_re100_refuses_a_cylinder_outside_its_domain():
+    """The cylinder's distance from the inflow must leave it inside the domain, with room behind it."""
+    for upstream in (0.5, 27.0):
+        with pytest.raises(FluidError, match=f"upstream must be between 1 and lx - 2 = 26 diameters, got {upstream:g}"):
+            validation.cylinder_re100(res=4, upstream=upstream)

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from finray.fluid import flow, immersed, poisson
-from finray.fluid.grid import Grid, inflow, noslip
+from finray.fluid.grid import FluidError, Grid, inflow, noslip
 
 TWO_PI = 2 * np.pi
 
@@ -225,44 +225,71 @@ def _disk_or_ball(g: Grid, center, radius, shift: float = 0.0):
     return immersed.mask_from_sdf(jnp.sqrt(r2) - radius, g.h, shift=shift)
 
 
-def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 24.0, ly: float = 16.0,
-                   t_end: float | None = None, dtype=jnp.float32, mask_shift: float = 0.0):
+def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0, ly: float = 16.0,
+                   t_end: float | None = None, dtype=jnp.float32, mask_shift: float = 0.0,
+                   upstream: float = 12.0, advection: str = "central", cfl: float = 0.3, progress=None):
     """Vortex shedding behind a fixed cylinder at Re = 100: Strouhal number, mean drag, lift amplitude.
 
     References (cases.md): mean Cd 1.33-1.40, lift amplitude 0.30-0.35, St 0.164-0.169 (Wu & Shu
     2009: 1.364, +-0.344; Williamson 1988 fit St = -3.3265/Re + 0.1816 + 1.6e-4 Re = 0.165).
-    Shedding is triggered by a small transverse velocity bump behind the cylinder at t = 0.
-    Statistics over the last third of the run. ``mask_shift``: the mask's transition moved
-    inward by that many cells (docs/coupling.md, "Mask shift").
+    The domain is ``lx x ly`` diameters, the cylinder ``upstream`` diameters behind the inflow
+    and on the midline, slip walls on y+-.  Shedding is triggered by a small transverse velocity
+    bump behind the cylinder at t = 0.  Statistics over the last third of the run.
+    ``mask_shift``: the mask's transition moved inward by that many cells (docs/coupling.md,
+    "Mask shift"); ``advection``: the convection scheme (``flow.StepConfig``).  The defaults,
+    12 D of fluid ahead of the cylinder and central differences, are the validation set-up of
+    docs/fluid.md ("Cylinder at Re 100: domain and convection scheme"): with the inflow 8 D
+    ahead the lift is 5% higher, and the limited QUICK, the solver's default for under-resolved
+    flows, thickens the boundary layer at these grids (viscous drag 0.30 against 0.36 at D/16).
+    ``progress(t, t_end, steps)`` is called after each chunk.
     """
     res = res or (8 if quick else 20)
     t_end = t_end or (60.0 if quick else 150.0)
+    if not 1.0 <= upstream <= lx - 2.0:
+        raise FluidError(f"upstream must be between 1 and lx - 2 = {lx - 2.0:g} diameters, got {upstream:g}")
     D, h = 1.0, 1.0 / res
     g = Grid((int(lx * res), int(ly * res)), h, [(inflow((1.0, 0.0)), "outflow"), ("slip", "slip")],
              dtype=dtype)
-    xc = (8.0, 0.5 * ly)
+    xc = (upstream, 0.5 * ly)
     b = immersed.make_bodies(g, [_disk_or_ball(g, xc, D / 2, mask_shift)], [g.zeros_velocity()], [xc])
     X, Y = g.face_centers(1)
     bump = 0.2 * jnp.exp(-((X - xc[0] - 1.5) ** 2 + (Y - xc[1]) ** 2))
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), bump))
+    steps_done = [0]
+
+    def callback(state, info):
+        steps_done[0] += len(info.t)
+        if progress is not None:
+            progress(float(state.t), t_end, steps_done[0])
+
     t0 = time.perf_counter()
-    st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 100.0), t_end=t_end, cfl=0.3, chunk=400,
-                             bodies=b)
+    st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 100.0), t_end=t_end, cfl=cfl, chunk=400,
+                             bodies=b, config=flow.StepConfig(advection=advection), callback=callback)
     wall = time.perf_counter() - t0
     t = np.concatenate([np.asarray(i.t) for i in hist])
     F = [i.forces for i in hist]
-    fx = 2.0 * np.concatenate([np.asarray(f.pressure + f.viscous)[:, 0, 0] for f in F])
-    fy = 2.0 * np.concatenate([np.asarray(f.pressure + f.viscous)[:, 0, 1] for f in F])
-    fpen = 2.0 * np.concatenate([np.asarray(f.penalty)[:, 0, 0] for f in F])
+
+    def coefficient(part, axis):
+        return 2.0 * np.concatenate([np.asarray(part(f))[:, 0, axis] for f in F])
+
+    fx = coefficient(lambda f: f.pressure + f.viscous, 0)
+    fy = coefficient(lambda f: f.pressure + f.viscous, 1)
+    fv = coefficient(lambda f: f.viscous, 0)
+    fpen, fpen_y = coefficient(lambda f: f.penalty, 0), coefficient(lambda f: f.penalty, 1)
     m = t > t_end * 2.0 / 3.0
     cl = fy[m] - fy[m].mean()
+    cl_x = fpen_y[m] - fpen_y[m].mean()
     up = np.where((cl[:-1] < 0) & (cl[1:] >= 0))[0]
     tz = t[m][up] - cl[up] * (t[m][up + 1] - t[m][up]) / (cl[up + 1] - cl[up])
     st_num = float(D / np.mean(np.diff(tz))) if len(tz) > 2 else float("nan")
     steps = len(t)
-    return {"cd_mean": float(fx[m].mean()), "cd_momentum_exchange": float(fpen[m].mean()),
-            "cl_amplitude": float(0.5 * (cl.max() - cl.min())), "strouhal": st_num, "res": res,
-            "steps": steps, "max_divergence": max(float(np.max(i.max_div)) for i in hist),
+    return {"cd_mean": float(fx[m].mean()), "cd_viscous": float(fv[m].mean()),
+            "cd_momentum_exchange": float(fpen[m].mean()),
+            "cl_amplitude": float(0.5 * (cl.max() - cl.min())),
+            "cl_amplitude_momentum_exchange": float(0.5 * (cl_x.max() - cl_x.min())),
+            "strouhal": st_num, "res": res, "domain": [lx, ly], "upstream": upstream,
+            "advection": advection, "steps": steps,
+            "max_divergence": max(float(np.max(i.max_div)) for i in hist),
             "ns_per_cell_step": wall / steps / g.ncells * 1e9}
 
 
