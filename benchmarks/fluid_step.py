@@ -111,13 +111,16 @@ def main(argv=None):
                     help="with --cylinder: distance of the centre from the inflow in diameters (default 12)")
     ap.add_argument("--cylinder-t-end", type=float, default=100.0, metavar="T",
                     help="with --cylinder: simulated time in D/U, statistics over its last third (default 100)")
-    ap.add_argument("--advection", default="central", choices=["quick", "central", "upwind"],
-                    help="with --cylinder: the convection scheme (default central, the validation set-up; "
-                         "quick is the solver's default)")
+    ap.add_argument("--advection", default=None, choices=["quick", "central", "upwind"],
+                    help="with --cylinder or --sphere: the convection scheme (default central differences, "
+                         "the validation set-up; quick is the solver's default)")
     args = ap.parse_args(argv)
-    cylinder_only = ("cylinder_domain", "cylinder_upstream", "cylinder_t_end", "advection")
+    cylinder_only = ("cylinder_domain", "cylinder_upstream", "cylinder_t_end")
     if not args.cylinder and any(getattr(args, o) != ap.get_default(o) for o in cylinder_only):
-        ap.error("--cylinder-domain, --cylinder-upstream, --cylinder-t-end and --advection go with --cylinder")
+        ap.error("--cylinder-domain, --cylinder-upstream and --cylinder-t-end go with --cylinder")
+    if args.advection is not None and not (args.cylinder or args.sphere):
+        ap.error("--advection goes with --cylinder or --sphere")
+    scheme = {} if args.advection is None else {"advection": args.advection}
     if args.cylinder and args.sphere:
         ap.error("give --cylinder or --sphere, not both")
     if args.cylinder:
@@ -166,7 +169,7 @@ def main(argv=None):
 
             show(f"cylinder-re100 D/h={res}",
                  V.cylinder_re100(res=res, dtype=dtype, lx=clx, ly=cly, upstream=cx0, t_end=args.cylinder_t_end,
-                                  advection=args.advection, progress=progress), t0)
+                                  progress=progress, **scheme), t0)
         return 0
 
     if args.sphere:
@@ -181,7 +184,7 @@ def main(argv=None):
 
             show(f"sphere-re100 D/h={res}{' (quarter domain)' if args.quarter else ''}",
                  V.sphere_re100(res=res, dtype=dtype, quarter=args.quarter, lx=lx, lyz=lyz, upstream=x0,
-                                t_end=args.sphere_t_end, progress=progress), t0)
+                                t_end=args.sphere_t_end, progress=progress, **scheme), t0)
         return 0
 
     n2 = args.size2d or (256 if args.quick else 1024)

@@ -177,7 +177,7 @@ def _assert_benchmark_refuses(script, args, says):
     ("fluid_step.py", ["--cylinder", "3"], "--cylinder needs at least 4 cells per diameter, got 3"),
     ("fluid_step.py", ["--cylinder", "16", "--cylinder-upstream", "27"], "need X0 >= 1, LX >= X0 + 2 and LY >= 2"),
     ("fluid_step.py", ["--cylinder", "16", "--cylinder-t-end", "-1"], "--cylinder-t-end must be positive, got -1"),
-    ("fluid_step.py", ["--advection", "quick"], "go with --cylinder"),
+    ("fluid_step.py", ["--advection", "quick"], "goes with --cylinder or --sphere"),
     ("fluid_step.py", ["--cylinder", "16", "--sphere", "10"], "give --cylinder or --sphere, not both"),
     ("oscillating_cylinder.py", ["--res", "24", "2", "--half"], "--res: cells per diameter must be at least 4, got [24, 2]"),
 ])

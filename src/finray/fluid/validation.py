@@ -295,7 +295,7 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
 
 def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, lyz: float = 6.0,
                  t_end: float | None = None, dtype=jnp.float32, quarter: bool = False, progress=None,
-                 upstream: float = 3.0):
+                 upstream: float = 3.0, advection: str = "central"):
     """Fixed sphere at Re = 100 (steady axisymmetric wake): drag against the correlation of Clift,
     Grace & Weber (1978), Cd = 24/Re (1 + 0.1935 Re^0.6305) = 1.087 for 20 <= Re <= 260.
 
@@ -307,6 +307,9 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
     centre lies on a cell face (``res * lyz`` even), at a quarter of the cost; the drag is four
     times the quarter's x force.  This holds at Re = 100, whose wake is steady and axisymmetric
     (up to Re of about 210; Johnson & Patel 1999); an unsteady wake would break the symmetry.
+    ``advection``: the convection scheme (``flow.StepConfig``); central differences by default,
+    as for :func:`cylinder_re100`: with the limited QUICK the drag at D/20 is 1.064 instead of
+    1.100, most of the difference in the viscous part (docs/fluid.md, "Sphere: grid and domain").
     ``progress(t, t_end, steps)`` is called after each chunk.
     """
     res = res or (6 if quick else 10)
@@ -329,7 +332,8 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
 
     t0 = time.perf_counter()
     st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 100.0), t_end=t_end, cfl=0.3, chunk=200,
-                             bodies=b, callback=callback, symmetry=symmetry)
+                             bodies=b, callback=callback, symmetry=symmetry,
+                             config=flow.StepConfig(advection=advection))
     wall = time.perf_counter() - t0
     steps = sum(len(i.t) for i in hist)
     F = hist[-1].forces
@@ -344,6 +348,6 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
                 float(np.asarray(i.forces.pressure + i.forces.viscous)[-1, 0, 0]) / (0.5 * area)] for i in hist]
     return {"cd_mean": cd, "cd_by_time": history, "cd_pressure": cdp, "cd_viscous": cd - cdp, "cd_momentum_exchange": cdx,
             "cd_clift_grace_weber": ref, "res": res, "domain": [lx, lyz, lyz],
-            "upstream": upstream, "quarter": quarter,
+            "upstream": upstream, "quarter": quarter, "advection": advection,
             "cells": g.ncells, "steps": steps, "max_divergence": max(float(np.max(i.max_div)) for i in hist),
             "ns_per_cell_step": wall / steps / g.ncells * 1e9}
