@@ -157,34 +157,30 @@ def main(argv=None):
                       "processor": cpu_model(), "jax": jax.__version__,
                       "cpu_count": __import__("os").cpu_count()}), flush=True)
 
+    def progress_printer(label, t0):
+        """A ``progress(t, t_end, steps)`` callback printing the simulated time and an ETA."""
+        def progress(t, t_end, steps):
+            wall = time.perf_counter() - t0
+            eta = wall * (t_end - t) / max(t, 1e-12)
+            print(f"  {label}: t = {t:.2f} of {t_end:g}, {steps} steps, {wall:.0f} s, ETA {eta:.0f} s",
+                  file=sys.stderr, flush=True)
+        return progress
+
     if args.cylinder:
         for res in args.cylinder:
             t0 = time.perf_counter()
-
-            def progress(t, t_end, steps, t0=t0, res=res):
-                wall = time.perf_counter() - t0
-                eta = wall * (t_end - t) / max(t, 1e-12)
-                print(f"  cylinder D/h={res}: t = {t:.2f} of {t_end:g}, {steps} steps, "
-                      f"{wall:.0f} s, ETA {eta:.0f} s", file=sys.stderr, flush=True)
-
             show(f"cylinder-re100 D/h={res}",
                  V.cylinder_re100(res=res, dtype=dtype, lx=clx, ly=cly, upstream=cx0, t_end=args.cylinder_t_end,
-                                  progress=progress, **scheme), t0)
+                                  progress=progress_printer(f"cylinder D/h={res}", t0), **scheme), t0)
         return 0
 
     if args.sphere:
         for res in args.sphere:
             t0 = time.perf_counter()
-
-            def progress(t, t_end, steps, t0=t0, res=res):
-                wall = time.perf_counter() - t0
-                eta = wall * (t_end - t) / max(t, 1e-12)
-                print(f"  sphere D/h={res}: t = {t:.2f} of {t_end:g}, {steps} steps, "
-                      f"{wall:.0f} s, ETA {eta:.0f} s", file=sys.stderr, flush=True)
-
             show(f"sphere-re100 D/h={res}{' (quarter domain)' if args.quarter else ''}",
                  V.sphere_re100(res=res, dtype=dtype, quarter=args.quarter, lx=lx, lyz=lyz, upstream=x0,
-                                t_end=args.sphere_t_end, progress=progress, **scheme), t0)
+                                t_end=args.sphere_t_end, progress=progress_printer(f"sphere D/h={res}", t0),
+                                **scheme), t0)
         return 0
 
     n2 = args.size2d or (256 if args.quick else 1024)
