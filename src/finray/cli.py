@@ -98,8 +98,8 @@ def _cmd_run(args) -> int:
         elif not is_case_path(args.case) and case.sweep is not None and case.sweep[0] not in overrides:
             runs = [(f"{case.sweep[0]} = {v}", {**overrides, case.sweep[0]: v}) for v in case.sweep[1]]
         return _dry_run(name, args.quick, runs, check, build, args.estimate, out, args.force)
-    held = _previous_run(out)
-    if held and (not args.force or _being_written(out)):  # --force does not take a folder being written
+    held, forceable = _previous_run(out)
+    if held and not (args.force and forceable):
         raise FinrayError(held)
     if sweep is None:
         check(overrides)  # a bad --set fails before the run is announced or its folder made
@@ -115,28 +115,30 @@ def _cmd_run(args) -> int:
     return _run_sweep(name, out, overrides, sweep, run, progress, check)
 
 
-def _being_written(out: Path) -> bool:
-    from finray.runner import lock_holder
-
-    return out.is_dir() and lock_holder(out) is not None
-
-
-def _previous_run(out: Path) -> str | None:
-    """Why ``finray run`` into ``out`` would replace a run that is there (None: no run there).
+def _previous_run(out: Path) -> tuple[str | None, bool]:
+    """Why ``finray run`` into ``out`` would replace a run that is there (None: no run there), and
+    whether ``--force`` may replace it.
 
     A fresh run clears its folder's outputs, checkpoint included, so a folder that holds a run
     (``run.json``, or the ``summary.json`` of a run without a checkpoint) or a sweep
     (``sweep.json``, or runs in its ``key=value`` sub-folders) is not run into without
     ``--force``; an unfinished run is pointed to ``finray resume``; a folder that a live run holds
     (its lock) is named as such, and ``--force`` does not take it either."""
-    from finray.cases import SWEEP
-    from finray.runner import RUN_JSON, lock_holder
+    from finray.runner import lock_holder
 
     if not out.is_dir():
-        return None
+        return None, True
     pid = lock_holder(out)
     if pid is not None:
-        return f"{out} is being written by a run in progress (process {pid}): wait for it, or stop it first"
+        return f"{out} is being written by a run in progress (process {pid}): wait for it, or stop it first", False
+    return _held_run(out), True
+
+
+def _held_run(out: Path) -> str | None:
+    """The run or sweep that folder ``out`` (not being written) holds, as ``_previous_run`` says it."""
+    from finray.cases import SWEEP
+    from finray.runner import RUN_JSON
+
     hint = "give --force to replace it, or --out DIR to run elsewhere"
     if (out / SWEEP).exists() or any((sub / RUN_JSON).exists() for sub in out.iterdir() if sub.is_dir()):
         return (f"{out} holds a sweep (or runs in its sub-folders): continue an unfinished sweep with "
@@ -177,9 +179,9 @@ def _dry_run(name: str, quick: bool, runs, check, build, estimate: bool, out: Pa
             continue
         print(f"{where}: checked as a run checks it before its first step; nothing run or written")
         print("  " + describe(pf).replace("\n", "\n  "))
-    held = _previous_run(out)
+    held, forceable = _previous_run(out)
     if held:
-        print(f"output: {held}" if not force else f"output: {out} holds a run, which --force would replace")
+        print(f"output: {out} holds a run, which --force would replace" if force and forceable else f"output: {held}")
     return 0
 
 

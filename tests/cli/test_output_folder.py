@@ -56,3 +56,7 @@ def test_a_folder_being_written_is_named_as_such(tmp_path, capsys):
         assert main(["run", "three-link", "--quick", "--quiet", "--out", str(out), *force]) == 2
         assert f"is being written by a run in progress (process {os.getppid()})" in capsys.readouterr().err
         assert sorted(p.name for p in out.iterdir()) == [".run.lock", "run.json"]
+    # the dry run says the same, not that --force would replace it
+    assert main(["run", "three-link", "--quick", "--out", str(out), "--force", "--dry-run"]) == 0
+    said = capsys.readouterr().out
+    assert f"output: {out} is being written by a run in progress" in said and "--force would replace" not in said
