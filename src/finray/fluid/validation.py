@@ -225,6 +225,19 @@ def _disk_or_ball(g: Grid, center, radius, shift: float = 0.0):
     return immersed.mask_from_sdf(jnp.sqrt(r2) - radius, g.h, shift=shift)
 
 
+def _chunk_progress(progress, t_end):
+    """A ``flow.simulate`` callback that calls ``progress(t, t_end, steps)`` after each chunk
+    (nothing when ``progress`` is None)."""
+    steps_done = [0]
+
+    def callback(state, info):
+        steps_done[0] += len(info.t)
+        if progress is not None:
+            progress(float(state.t), t_end, steps_done[0])
+
+    return callback
+
+
 def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0, ly: float = 16.0,
                    t_end: float | None = None, dtype=jnp.float32, mask_shift: float = 0.0,
                    upstream: float = 12.0, advection: str = "central", cfl: float = 0.3, progress=None):
@@ -255,16 +268,10 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
     X, Y = g.face_centers(1)
     bump = 0.2 * jnp.exp(-((X - xc[0] - 1.5) ** 2 + (Y - xc[1]) ** 2))
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), bump))
-    steps_done = [0]
-
-    def callback(state, info):
-        steps_done[0] += len(info.t)
-        if progress is not None:
-            progress(float(state.t), t_end, steps_done[0])
-
     t0 = time.perf_counter()
     st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 100.0), t_end=t_end, cfl=cfl, chunk=400,
-                             bodies=b, config=flow.StepConfig(advection=advection), callback=callback)
+                             bodies=b, config=flow.StepConfig(advection=advection),
+                             callback=_chunk_progress(progress, t_end))
     wall = time.perf_counter() - t0
     t = np.concatenate([np.asarray(i.t) for i in hist])
     F = [i.forces for i in hist]
@@ -323,16 +330,9 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
     b = immersed.make_bodies(g, [_disk_or_ball(g, xc, D / 2)], [g.zeros_velocity()], [xc])
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1)),
                                 jnp.zeros(g.face_shape(2))))
-    steps_done = [0]
-
-    def callback(state, info):
-        steps_done[0] += len(info.t)
-        if progress is not None:
-            progress(float(state.t), t_end, steps_done[0])
-
     t0 = time.perf_counter()
     st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 100.0), t_end=t_end, cfl=0.3, chunk=200,
-                             bodies=b, callback=callback, symmetry=symmetry,
+                             bodies=b, callback=_chunk_progress(progress, t_end), symmetry=symmetry,
                              config=flow.StepConfig(advection=advection))
     wall = time.perf_counter() - t0
     steps = sum(len(i.t) for i in hist)
