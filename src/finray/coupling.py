@@ -711,7 +711,7 @@ def _follow_axes(follow, d: int):
 
 
 def check_coupled_run(model: Model, shapes: Sequence, grid: Grid, prm: flow.FlowParams, state: State, dt: float,
-                      config: flow.StepConfig = flow.StepConfig(), fluid: flow.FlowState | None = None, frame=None,
+                      config: flow.StepConfig = flow.StepConfig(), frame=None,
                       follow=None, follow_time: float | None = None, windows: win.WindowPlan | None = None,
                       symmetry=()) -> win.WindowPlan:
     """The host-side checks :func:`simulate_coupled` makes before anything is compiled (the
@@ -727,7 +727,7 @@ def check_coupled_run(model: Model, shapes: Sequence, grid: Grid, prm: flow.Flow
                      symmetry=symmetry)
     if not (np.isfinite(dt) and dt > 0):
         raise ModelError(f"time step must be positive, got {dt}")
-    dt_visc = float(flow._dt_limits((fluid or flow.initial_state(grid)).u, grid, prm)[1])
+    dt_visc = float(flow.viscous_dt(grid, prm.nu))
     if dt > dt_visc * 1.0000001:
         raise ModelError(f"dt = {dt:.4g} exceeds the viscous stability limit {dt_visc:.4g}")
     axes = _follow_axes(follow, d)
@@ -776,7 +776,7 @@ def simulate_coupled(model: Model, shapes: Sequence, grid: Grid, prm: flow.FlowP
     if start is not None:
         state, fluid = start.mbd, start.fluid
     frame0 = np.zeros(d) if start is None or start.frame is None else np.asarray(start.frame, dtype=float)
-    plan = check_coupled_run(model, shapes, grid, prm, state, dt, config, fluid=fluid, frame=frame0, follow=follow,
+    plan = check_coupled_run(model, shapes, grid, prm, state, dt, config, frame=frame0, follow=follow,
                              follow_time=follow_time, windows=windows, symmetry=symmetry)
     axes = _follow_axes(follow, d)
     ratios = density_ratios(model)

@@ -102,7 +102,7 @@ def preflight(setup: CoupledSetup, estimate: bool = False, steps: int = 10) -> P
     t_begin = time.perf_counter()
     plan = coupling.check_coupled_run(s.model, s.shapes, g, s.flow, s.state, s.dt, s.config, follow=s.follow,
                                       follow_time=s.period, symmetry=s.symmetry)
-    dt_visc = float(flow._dt_limits(flow.initial_state(g).u, g, s.flow)[1])
+    dt_visc = float(flow.viscous_dt(g, s.flow.nu))
     shaped = [j for j, sh in enumerate(s.shapes) if sh is not None]
     thick = []
     for j in shaped:

@@ -291,3 +291,14 @@ def test_the_run_ends_on_t_end_without_a_short_last_chunk():
     assert [len(i.t) for i in hist] == [1, 13]
     assert t[-1] == pytest.approx(13.25 * dt, rel=1e-12)
     assert steps.min() == pytest.approx(12.25 / 13 * dt, rel=1e-9) and steps.max() == pytest.approx(dt, rel=1e-9)
+
+
+def test_viscous_time_step_limit_is_the_fourier_bound_and_limits_a_fluid_at_rest():
+    """``viscous_dt`` = 0.4 h^2 / (d nu) (the explicit three-point Laplacian with RK2/RK3); a fluid
+    at rest has no advective limit, so ``stable_dt`` returns exactly it."""
+    for shape in ((16, 8), (8, 8, 4)):
+        g = Grid(shape, 0.05, [("periodic",) * 2] * len(shape), dtype=jnp.float64)
+        nu = 2e-3
+        assert float(flow.viscous_dt(g, nu)) == pytest.approx(0.4 * 0.05 ** 2 / (len(shape) * nu), rel=1e-14)
+        st = flow.initial_state(g)
+        assert flow.stable_dt(st, g, flow.params(g, nu), 0.5) == pytest.approx(float(flow.viscous_dt(g, nu)), rel=1e-12)

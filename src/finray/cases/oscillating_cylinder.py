@@ -95,7 +95,7 @@ def oscillating_cylinder(beta: float = 10.0, kc: float = 0.5, cells_per_d: int =
         grid = Grid((n, n), D / cells_per_d, [("noslip", "noslip")] * 2, origin=(-box / 2, -box / 2), dtype=dtype)
     prm = flow.params(grid, nu=nu)
     # at least steps_per_period, and within 0.9 of the explicit viscous limit
-    dt_visc = float(flow._dt_limits(flow.initial_state(grid).u, grid, prm)[1])
+    dt_visc = float(flow.viscous_dt(grid, prm.nu))
     steps_per_period = max(int(steps_per_period), math.ceil(T / (0.9 * dt_visc)))
     dt = T / steps_per_period
     n_steps = int(round(periods * steps_per_period))

@@ -468,6 +468,12 @@ def run_chunk(state: FlowState, dt, grid: Grid, prm: FlowParams, n_steps: int,
 
 
 @jax.jit
+def viscous_dt(grid: Grid, nu):
+    """The explicit diffusion limit ``dt <= FOURIER h^2 / (d nu)`` (independent of the flow; an
+    array where ``nu`` is one)."""
+    return FOURIER * grid.h * grid.h / (grid.ndim * nu)
+
+
 def _dt_limits(u, grid: Grid, prm: FlowParams):
     h = grid.h
     speed = sum(jnp.max(jnp.abs(u[a] - prm.frame_velocity[a])) for a in range(grid.ndim))
@@ -476,8 +482,7 @@ def _dt_limits(u, grid: Grid, prm: FlowParams):
             if grid.kind(a, side) in ("inflow", "noslip"):
                 speed = jnp.maximum(speed, jnp.sum(jnp.abs(grid.bc_value(a, side, 0.0) - prm.frame_velocity)))
     dt_adv = h / jnp.maximum(speed, 1e-30)
-    dt_visc = FOURIER * h * h / (grid.ndim * prm.nu)
-    return dt_adv, dt_visc
+    return dt_adv, viscous_dt(grid, prm.nu)
 
 
 def stable_dt(state: FlowState, grid: Grid, prm: FlowParams, cfl: float = 0.5, dt_max=None) -> float:
