@@ -51,7 +51,9 @@ def test_dry_run_of_a_fluid_validation_case_checks_its_parameters(capsys):
     assert main(["run", "cylinder-re100", "--quick", "--dry-run"]) == 0
     assert "parameters checked" in capsys.readouterr().out
     assert main(["run", "cylinder-re100", "--quick", "--dry-run", "--set", "res=-4"]) == 2
-    assert "has no parameter 'res'" in capsys.readouterr().err
+    assert "parameter 'res' must be a whole number >= 1, got -4" in capsys.readouterr().err
+    assert main(["run", "cylinder-re100", "--quick", "--dry-run", "--set", "resolution=32"]) == 2
+    assert "has no parameter 'resolution'" in capsys.readouterr().err
 
 
 def test_estimate_times_the_coupled_step_and_adds_the_start():

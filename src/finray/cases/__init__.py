@@ -42,6 +42,7 @@ class Case:
     case_file: str | None = None  # name of the shipped TOML case file (``finray new``), if any
     sweep: tuple | None = None  # (parameter, values): the default run is one run per value
     sweep_reporter: Callable[[Path], dict] | None = field(default=None, repr=False)  # sweep folder -> summary
+    validate: Callable[[dict], None] | None = field(default=None, repr=False)  # params -> CaseError if bad
 
     def run(self, out_dir: Path, quick: bool = False, overrides: dict | None = None,
             progress: bool = True, **run_options) -> dict:
@@ -59,6 +60,8 @@ class Case:
             return run_case_file(shipped_case_text(self.name), Path(out_dir), quick, overrides, progress,
                                  label=f"case file {self.case_file}", **run_options)
         params = resolve_params(self, quick, overrides or {})
+        if self.validate is not None:
+            self.validate(params)
         if self.builder is None:
             if run_options:
                 raise CaseError(f"case {self.name!r} is not a coupled run: {', '.join(run_options)} do not apply")
@@ -88,13 +91,15 @@ class Case:
     def check(self, quick: bool = False, overrides: dict | None = None) -> None:
         """Validate ``overrides`` as :meth:`run` does before it starts, without running
         (:class:`~finray.errors.CaseError` on bad input): the case file's schema for case-file
-        fields, the defaults' names and types for flat parameters."""
+        fields, the defaults' names and types for flat parameters (and the case's ``validate``)."""
         if self._through_case_file(overrides):
             from finray.casefile import load_case, shipped_case_text
 
             load_case(shipped_case_text(self.name), overrides, quick, label=f"case file {self.case_file}")
         else:
-            resolve_params(self, quick, overrides or {})
+            params = resolve_params(self, quick, overrides or {})
+            if self.validate is not None:
+                self.validate(params)
 
     def _run_sweep(self, out: Path, quick: bool, overrides: dict, progress: bool, run_options: dict,
                    resume: bool = False) -> dict:
@@ -374,5 +379,23 @@ def report_run(out_dir: Path) -> dict:
     sw = _sweep_case(Path(out_dir))
     if sw is not None:
         return sw[0].sweep_reporter(Path(out_dir))
+    folder = Path(out_dir)
+    if not (folder / runner.RUN_JSON).exists() and (folder / "summary.json").exists():
+        case = _case_of_summary(folder)  # a run without a checkpoint (fluid validation): its summary
+        if case is not None:
+            return case.report(folder)
     case, _ = case_of_run(runner.read_run(out_dir), out_dir)
     return case.report(Path(out_dir))
+
+
+def _case_of_summary(folder: Path) -> Case | None:
+    """The shipped case a run folder's ``summary.json`` names, where that case has a reporter."""
+    import json
+
+    try:
+        name = json.loads((folder / "summary.json").read_text(encoding="utf-8")).get("case")
+    except (OSError, ValueError, AttributeError):
+        return None
+    _load()
+    case = _REGISTRY.get(name) if isinstance(name, str) else None
+    return case if case is not None and case.builder is None and case.reporter is not None else None

@@ -1,19 +1,36 @@
 """The fluid solver's canonical validation flows as cases (issue 3).
 
 Each runs :mod:`finray.fluid.validation` and writes the numbers it is judged by into
-``summary.json`` together with the published reference values:
+``summary.json`` together with the published reference values and a ``comparison`` of the two:
 Taylor-Green (exact decay), lid-driven cavity (Ghia, Ghia & Shin 1982), circular
 cylinder at Re = 40 and 100 (Dennis & Chang 1970, Fornberg 1980, Wu & Shu 2009,
 Williamson 1988) and a sphere at Re = 100 (Clift, Grace & Weber 1978 correlation).
+
+Their resolution, length and domain are parameters (``finray run cylinder-re100 --set res=32``,
+``--sweep res=16,24,32`` for a grid study). The runs show their progress, write the force
+history (``timeseries.csv``) or the cavity's centreline profiles (``profiles.csv``) and plot
+them with the published values; ``finray plot DIR`` redraws the plots from the folder.
 """
 
 from __future__ import annotations
 
+import json
+import math
+import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
+
+import numpy as np
 
 from finray.cases import Case, register
 from finray.cases.vacuum import summary, write_summary
+from finray.errors import CaseError
+
+__all__ = ["REFERENCES", "RANGES", "compare"]
+
+CLIFT_GRACE_WEBER_RE100 = 24 / 100 * (1 + 0.1935 * 100 ** 0.6305)
 
 REFERENCES = {
     "taylor-green-2d": {"order_space": ">= 1.9", "order_time": ">= 1.9", "max_divergence": "<= 1e-5"},
@@ -24,43 +41,283 @@ REFERENCES = {
                       "source": "Dennis & Chang 1970; Fornberg 1980; Wu & Shu 2009 (1.565, 2.31 D)"},
     "cylinder-re100": {"cd_mean": "1.33-1.40", "cl_amplitude": "0.30-0.35", "strouhal": "0.164-0.169",
                        "source": "Wu & Shu 2009 (1.364, 0.344); Williamson 1988 St fit"},
-    "sphere-re100": {"cd_mean": 24 / 100 * (1 + 0.1935 * 100 ** 0.6305),
+    "sphere-re100": {"cd_mean": CLIFT_GRACE_WEBER_RE100,
                      "source": "Clift, Grace & Weber (1978): Cd = 24/Re (1 + 0.1935 Re^0.6305)"},
 }
 
+#: the same as numbers: (low, high) per headline key; low == high for a single published value
+RANGES = {
+    "taylor-green-2d": {"order_space": (1.9, math.inf), "order_time": (1.9, math.inf),
+                        "max_divergence": (0.0, 1e-5)},
+    "taylor-green-3d": {"order_space": (1.9, math.inf)},
+    "cylinder-re40": {"cd_mean": (1.50, 1.58), "recirculation_length": (2.10, 2.35)},
+    "cylinder-re100": {"cd_mean": (1.33, 1.40), "cl_amplitude": (0.30, 0.35), "strouhal": (0.164, 0.169)},
+    "sphere-re100": {"cd_mean": (CLIFT_GRACE_WEBER_RE100, CLIFT_GRACE_WEBER_RE100)},
+}
 
-def _runner(name, fn):
+#: what the ranges are: published values, or (Taylor-Green) the aims of issue 3
+RANGE_SOURCE = {"taylor-green-2d": "aim", "taylor-green-3d": "aim"}
+
+PRECISIONS = ("float32", "float64")
+
+
+def compare(headline: dict, ranges: dict) -> list[dict]:
+    """Each ranged headline value against its range: ``verdict`` "within", "below" or "above"
+    and ``off_percent``, the distance to the nearer end in percent of that end (for a single
+    published value, the relative difference)."""
+    rows = []
+    for key, (lo, hi) in ranges.items():
+        v = headline.get(key)
+        if not isinstance(v, (int, float)) or not math.isfinite(v):
+            rows.append({"key": key, "value": v, "range": [lo, hi], "verdict": "not computed"})
+            continue
+        if lo == hi:
+            rows.append({"key": key, "value": v, "reference": lo, "off_percent": 100.0 * (v - lo) / lo,
+                         "verdict": "below" if v < lo else ("above" if v > lo else "equal")})
+            continue
+        end = lo if v < lo else (hi if v > hi else None)
+        row = {"key": key, "value": v, "range": [lo, hi if math.isfinite(hi) else None],
+               "verdict": "within" if end is None else ("below" if v < lo else "above")}
+        if end is not None:
+            row["off_percent"] = 100.0 * (v - end) / end if end else math.inf
+        rows.append(row)
+    return rows
+
+
+def _number(v, fmt: str) -> str:
+    """``v`` formatted, or "n/a" for a value that was not computed (None, NaN)."""
+    return format(v, fmt) if isinstance(v, (int, float)) and math.isfinite(v) else "n/a"
+
+
+def _describe(row: dict, source: str = "published") -> str:
+    key, v = row["key"], row["value"]
+    if row["verdict"] == "not computed":
+        return f"{key}: not computed"
+    if "reference" in row:
+        return f"{key} = {v:.4g}: {row['off_percent']:+.1f}% from the {source} {row['reference']:.4g}"
+    lo, hi = row["range"]
+    ref = f">= {lo:g}" if hi is None else (f"<= {hi:g}" if lo == 0 else f"{lo:g}-{hi:g}")
+    tail = "within" if row["verdict"] == "within" else f"{row['verdict']} by {abs(row['off_percent']):.1f}%"
+    return f"{key} = {v:.4g} ({source} {ref}): {tail}"
+
+
+# --------------------------------------------------------------------------- checks and progress
+
+def _check(name: str, positive=(), whole=(), choices=None) -> Callable[[dict], None]:
+    """A case's parameter check: ``positive`` finite numbers, ``whole`` numbers >= 1, ``choices``
+    ``{key: allowed values}``; the message names the parameter, its value and what it must be."""
+    def validate(params: dict) -> None:
+        for k in whole:
+            v = params[k]
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise CaseError(f"case {name!r}: parameter {k!r} must be a whole number >= 1, got {v!r}")
+        for k in positive:
+            v = params[k]
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
+                raise CaseError(f"case {name!r}: parameter {k!r} must be a positive number, got {v!r}")
+        for k, allowed in (choices or {}).items():
+            if params[k] not in allowed:
+                raise CaseError(f"case {name!r}: parameter {k!r} = {params[k]!r}; valid: {', '.join(allowed)}")
+    return validate
+
+
+class _ProgressLine:
+    """``progress(t, t_end, steps)`` for a validation run: one ``\\r`` line on stderr with the
+    simulated time, a bar, steps per second and the ETA. The first chunk includes compiling the
+    step, so the rate and the ETA are measured from its end on (``--:--`` until then)."""
+
+    def __init__(self, name: str, stream=None):
+        self.name, self.stream = name, stream or sys.stderr
+        self.first = None  # (wall, t, steps) at the end of the first chunk
+        self.shown = False
+
+    def __call__(self, t: float, t_end: float, steps: int) -> None:
+        from finray.runner import _clock
+
+        now = time.perf_counter()
+        frac = min(1.0, max(0.0, t / t_end)) if t_end > 0 else 1.0
+        rate, eta = "", math.inf
+        if self.first is None:
+            self.first = (now, t, steps)
+        elif now > self.first[0] and t > self.first[1]:
+            w0, t0, s0 = self.first
+            rate = f"  {(steps - s0) / (now - w0):7.0f} steps/s"
+            eta = (now - w0) / (t - t0) * max(0.0, t_end - t)
+        n = min(20, int(20 * frac + 1e-3))
+        self.stream.write(f"\r  {self.name} t = {t:.3f} / {t_end:.3f} [{'#' * n}{'.' * (20 - n)}] "
+                          f"{100 * frac:5.1f}%{rate}  ETA {_clock(eta)} ")
+        self.stream.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+# --------------------------------------------------------------------------- tables and plots
+
+def _read_csv(path: Path) -> dict:
+    rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    with open(path, encoding="utf-8") as f:
+        names = f.readline().strip().split(",")
+    return {k: rows[:, i] for i, k in enumerate(names)}
+
+
+def _write_table(out: Path, name: str, table: dict) -> None:
+    from finray.io.output import write_csv
+
+    keys = list(table)
+    n = max(len(np.asarray(table[k])) for k in keys)
+    cols = np.full((n, len(keys)), np.nan)
+    for i, k in enumerate(keys):
+        v = np.asarray(table[k], float)
+        cols[: len(v), i] = v
+    write_csv(out / name, keys, cols)
+
+
+def _plots(name: str, out: Path, data: dict) -> list[Path]:
+    """The plots of a validation run folder, from ``summary.json``'s data and its CSV file."""
+    from finray.io import flow_plots
+
+    head = data["headline"]
+    ranges = RANGES.get(name, {})
+    if name.startswith("taylor-green"):
+        h = [2 * math.pi / n for n in head["grids"]]
+        lines = [("space: limited QUICK + RK2", h, head["errors_space"], "grid spacing h")]
+        if "errors_time" in head and "time_steps" in head:
+            lines.append(("time: RK2 (central, exact discrete mode)", head["time_steps"], head["errors_time"],
+                          "time step dt"))
+        return [flow_plots.plot_convergence(out / "convergence.png", lines, f"{name}: error against the exact "
+                                            f"solution (order in space {head['order_space']:.2f})")]
+    if name.startswith("cavity"):
+        table = _read_csv(out / "profiles.csv")
+        title = (f"{name}, {head['n']}²: largest deviation from Ghia et al. u {head['max_dev_u']:.3f}, "
+                 f"v {head['max_dev_v']:.3f}")
+        return [flow_plots.plot_cavity_profiles(out / "profiles.png", table, title)]
+    table = _read_csv(out / "timeseries.csv")
+    bands = {"cd": ranges["cd_mean"]} if "cd_mean" in ranges else {}
+    if "cl_amplitude" in ranges:
+        bands["cl"] = ranges["cl_amplitude"]
+    parts = [f"{label} {_number(head[key], fmt)}" for key, label, fmt in
+             (("cd_mean", "Cd", ".3f"), ("cl_amplitude", "Cl amplitude", ".3f"), ("strouhal", "St", ".3f"),
+              ("recirculation_length", "L_r / D", ".2f")) if key in head]
+    res = head.get("res")
+    window = 2.0 / 3.0 * float(table["t"][-1]) if name == "cylinder-re100" else None
+    title = f"{name}{f', D/{res}' if res else ''}: " + ", ".join(parts)
+    return [flow_plots.plot_force_history(out / "forces.png", table, title, bands, window_from=window)]
+
+
+def report(name: str, out_dir: Path) -> dict:
+    """Re-make the plots and the comparison of a validation run folder (``finray plot DIR``)."""
+    out = Path(out_dir)
+    data = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    data["comparison"] = compare(data["headline"], RANGES.get(name, {}))
+    data["plots"] = [p.name for p in _plots(name, out, data)]
+    write_summary(out, data)
+    return data
+
+
+# --------------------------------------------------------------------------- the cases
+
+@dataclass(frozen=True)
+class _Flow:
+    name: str
+    description: str
+    defaults: dict
+    quick: dict
+    solve: Callable  # (params, progress) -> result dict (with "series" for the CSV)
+    table: str | None = "timeseries.csv"
+    validate: Callable | None = None
+
+
+def _runner(spec: _Flow):
     def run(out_dir: Path, params: dict, progress: bool = True) -> dict:
+        line = _ProgressLine(spec.name) if progress else None
         t0 = time.perf_counter()
-        result = fn(bool(params["quick"]))
-        data = summary(name, params, result, time.perf_counter() - t0)
-        data["reference"] = REFERENCES.get(name, {})
-        Path(out_dir).mkdir(parents=True, exist_ok=True)
-        write_summary(out_dir, data)
+        try:
+            result = spec.solve(params, line)
+        finally:
+            if line is not None:
+                line.close()
+        series = result.pop("series", None)
+        data = summary(spec.name, params, result, time.perf_counter() - t0)
+        data["reference"] = REFERENCES.get(spec.name, {})
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        if series is not None and spec.table:
+            _write_table(out, spec.table, series)
+        write_summary(out, data)
+        data = report(spec.name, out)
+        if progress:
+            for row in data["comparison"]:
+                print(f"finray: {spec.name}: {_describe(row, RANGE_SOURCE.get(spec.name, 'published'))}",
+                      file=sys.stderr)
+            if "max_dev_u" in data["headline"]:
+                print(f"finray: {spec.name}: largest deviation from Ghia et al. (1982): u "
+                      f"{data['headline']['max_dev_u']:.4f}, v {data['headline']['max_dev_v']:.4f}", file=sys.stderr)
         return data
     return run
 
 
-def _register():
-    from finray.fluid import validation as V
+def _dtype(params):
+    import jax.numpy as jnp
 
-    cases = [
-        ("taylor-green-2d", "2D Taylor-Green vortex: order of accuracy in space and time, divergence",
-         lambda q: V.taylor_green_2d(quick=q)),
-        ("taylor-green-3d", "3D decaying Beltrami (ABC) flow, exact solution: order of accuracy in space",
-         lambda q: V.beltrami_3d(quick=q)),
-        ("cavity-re100", "lid-driven cavity at Re = 100 against Ghia et al. (1982)", lambda q: V.cavity(100, quick=q)),
-        ("cavity-re1000", "lid-driven cavity at Re = 1000 against Ghia et al. (1982)", lambda q: V.cavity(1000, quick=q)),
-        ("cylinder-re40", "fixed circular cylinder at Re = 40: drag and recirculation length",
-         lambda q: V.cylinder_re40(quick=q)),
-        ("cylinder-re100", "fixed circular cylinder at Re = 100: Strouhal number, drag, lift",
-         lambda q: V.cylinder_re100(quick=q)),
-        ("sphere-re100", "fixed sphere at Re = 100 (3D): drag against the Clift-Grace-Weber correlation "
-         "(computed in a quarter of the domain, two symmetry planes)",
-         lambda q: V.sphere_re100(quick=q, quarter=True)),
+    return jnp.float64 if params["precision"] == "float64" else jnp.float32
+
+
+def _flows() -> list[_Flow]:
+    from finray.fluid import validation as V
+    from finray.fluid.advection import SCHEMES
+
+    def tg(fn):
+        return lambda p, progress: fn(quick=p["quick"])
+
+    cavity = {"n": 128, "t_end": 20.0, "precision": "float32"}
+    cav_check = _check("cavity", positive=("t_end",), whole=("n",), choices={"precision": PRECISIONS})
+    re40 = {"res": 20, "t_end": 30.0, "lx": 16.0, "ly": 12.0, "precision": "float32"}
+    re100 = {"res": 20, "t_end": 150.0, "lx": 28.0, "ly": 16.0, "upstream": 12.0, "advection": "central",
+             "cfl": 0.3, "precision": "float32"}
+    sphere = {"res": 10, "t_end": 25.0, "lx": 10.0, "lyz": 6.0, "upstream": 3.0, "advection": "central",
+              "quarter": True, "precision": "float32"}
+    return [
+        _Flow("taylor-green-2d", "2D Taylor-Green vortex: order of accuracy in space and time, divergence",
+              {"quick": False}, {"quick": True}, tg(V.taylor_green_2d), table=None),
+        _Flow("taylor-green-3d", "3D decaying Beltrami (ABC) flow, exact solution: order of accuracy in space",
+              {"quick": False}, {"quick": True}, tg(V.beltrami_3d), table=None),
+        _Flow("cavity-re100", "lid-driven cavity at Re = 100 against Ghia et al. (1982)", cavity, {"n": 32},
+              lambda p, progress: V.cavity(100, n=p["n"], t_end=p["t_end"], dtype=_dtype(p), progress=progress,
+                                           series=True), "profiles.csv", cav_check),
+        _Flow("cavity-re1000", "lid-driven cavity at Re = 1000 against Ghia et al. (1982)", {**cavity, "t_end": 60.0},
+              {"n": 32}, lambda p, progress: V.cavity(1000, n=p["n"], t_end=p["t_end"], dtype=_dtype(p),
+                                                      progress=progress, series=True), "profiles.csv", cav_check),
+        _Flow("cylinder-re40", "fixed circular cylinder at Re = 40: drag and recirculation length", re40, {"res": 10},
+              lambda p, progress: V.cylinder_re40(res=p["res"], lx=p["lx"], ly=p["ly"], t_end=p["t_end"],
+                                                  dtype=_dtype(p), progress=progress, series=True),
+              validate=_check("cylinder-re40", positive=("t_end", "lx", "ly"), whole=("res",),
+                              choices={"precision": PRECISIONS})),
+        _Flow("cylinder-re100", "fixed circular cylinder at Re = 100: Strouhal number, drag, lift", re100,
+              {"res": 8, "t_end": 60.0},
+              lambda p, progress: V.cylinder_re100(res=p["res"], t_end=p["t_end"], lx=p["lx"], ly=p["ly"],
+                                                   upstream=p["upstream"], advection=p["advection"], cfl=p["cfl"],
+                                                   dtype=_dtype(p), progress=progress, series=True),
+              validate=_check("cylinder-re100", positive=("t_end", "lx", "ly", "upstream", "cfl"), whole=("res",),
+                              choices={"precision": PRECISIONS, "advection": SCHEMES})),
+        _Flow("sphere-re100", "fixed sphere at Re = 100 (3D): drag against the Clift-Grace-Weber correlation "
+              "(computed in a quarter of the domain, two symmetry planes)", sphere, {"res": 6, "t_end": 15.0},
+              lambda p, progress: V.sphere_re100(res=p["res"], t_end=p["t_end"], lx=p["lx"], lyz=p["lyz"],
+                                                 upstream=p["upstream"], advection=p["advection"],
+                                                 quarter=p["quarter"], dtype=_dtype(p), progress=progress,
+                                                 series=True),
+              validate=_check("sphere-re100", positive=("t_end", "lx", "lyz", "upstream"), whole=("res",),
+                              choices={"precision": PRECISIONS, "advection": SCHEMES})),
     ]
-    for name, desc, fn in cases:
-        register(Case(name, desc, {"quick": False}, {"quick": True}, _runner(name, fn)))
+
+
+def _register():
+    for spec in _flows():
+        register(Case(spec.name, spec.description, spec.defaults, spec.quick, _runner(spec),
+                      reporter=lambda out, name=spec.name: report(name, out), validate=spec.validate))
 
 
 _register()

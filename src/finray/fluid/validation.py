@@ -69,12 +69,13 @@ def taylor_green_2d(quick: bool = False, nu: float = 0.05, dtype=jnp.float64):
     g = Grid((n, n), h, [("periodic", "periodic")] * 2, dtype=dtype)
     u0 = g.velocity_from_function(lambda x, y: (np.sin(x) * np.cos(y), -np.cos(x) * np.sin(y)))
     terr = []
-    for dt in (0.04, 0.02, 0.01):
+    for dt in (0.04, 0.02, 0.01):  # "time_steps" below
         st, _ = flow.run_chunk(flow.initial_state(g, u0), dt, g, flow.params(g, nu_t), int(round(Tt / dt)),
                                None, flow.StepConfig(advection="central"))
         terr.append(_max_err(st.u, tuple(c * np.exp(-2 * nu_t * kh2 * Tt) for c in u0)))
     return {"order_space": min(_orders(errs)), "order_time": min(_orders(terr)),
-            "max_divergence": max(divs), "grids": list(ns), "errors_space": errs, "errors_time": terr}
+            "max_divergence": max(divs), "grids": list(ns), "errors_space": errs, "errors_time": terr,
+            "time_steps": [0.04, 0.02, 0.01]}
 
 
 def beltrami_3d(quick: bool = False, nu: float = 0.1, dtype=jnp.float64):
@@ -93,34 +94,45 @@ def beltrami_3d(quick: bool = False, nu: float = 0.1, dtype=jnp.float64):
 
 
 def cavity(re: float = 100.0, quick: bool = False, n: int | None = None, t_end: float | None = None,
-           dtype=jnp.float32):
-    """Lid-driven cavity; centreline profiles against Ghia et al. (1982) at Re = 100 or 1000."""
+           dtype=jnp.float32, progress=None, series: bool = False):
+    """Lid-driven cavity; centreline profiles against Ghia et al. (1982) at Re = 100 or 1000.
+
+    ``progress(t, t_end, steps)`` is called after each chunk; ``series``: also return the two
+    centreline profiles and Ghia et al.'s points (``"series"``: ``y, u`` on x = 1/2 and ``x, v`` on
+    y = 1/2, walls included)."""
     n = n or (32 if quick else 128)
     t_end = t_end or (20.0 if re <= 100 else 60.0)
     g = Grid((n, n), 1.0 / n, [("noslip", "noslip"), ("noslip", noslip((1.0, 0.0)))], dtype=dtype)
     t0 = time.perf_counter()
     st, hist = flow.simulate(flow.initial_state(g), g, flow.params(g, 1.0 / re), t_end=t_end,
-                             cfl=0.5, chunk=400)
+                             cfl=0.5, chunk=400, callback=_chunk_progress(progress, t_end))
     wall = time.perf_counter() - t0
     steps = sum(len(i.t) for i in hist)
     u = np.asarray(st.u[0])[n // 2, :]
     v = np.asarray(st.u[1])[:, n // 2]
     y = np.concatenate([[0.0], g.coords(1), [1.0]])
     x = np.concatenate([[0.0], g.coords(0), [1.0]])
-    du = np.interp(GHIA["y"], y, np.concatenate([[0.0], u, [1.0]])) - GHIA[int(re)]["u"]
-    dv = np.interp(GHIA["x"], x, np.concatenate([[0.0], v, [0.0]])) - GHIA[int(re)]["v"]
-    return {"max_dev_u": float(np.max(np.abs(du))), "max_dev_v": float(np.max(np.abs(dv))),
-            "max_divergence": max(float(np.max(i.max_div)) for i in hist), "n": n, "steps": steps,
-            "ns_per_cell_step": wall / steps / g.ncells * 1e9}
+    u_line, v_line = np.concatenate([[0.0], u, [1.0]]), np.concatenate([[0.0], v, [0.0]])
+    du = np.interp(GHIA["y"], y, u_line) - GHIA[int(re)]["u"]
+    dv = np.interp(GHIA["x"], x, v_line) - GHIA[int(re)]["v"]
+    out = {"max_dev_u": float(np.max(np.abs(du))), "max_dev_v": float(np.max(np.abs(dv))),
+           "max_divergence": max(float(np.max(i.max_div)) for i in hist), "n": n, "steps": steps,
+           "ns_per_cell_step": wall / steps / g.ncells * 1e9}
+    if series:
+        out["series"] = {"y": y, "u": u_line, "x": x, "v": v_line, "ghia_y": np.asarray(GHIA["y"]),
+                         "ghia_u": np.asarray(GHIA[int(re)]["u"]), "ghia_x": np.asarray(GHIA["x"]),
+                         "ghia_v": np.asarray(GHIA[int(re)]["v"])}
+    return out
 
 
 def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0, ly: float = 12.0,
-                  t_end: float = 30.0, dtype=jnp.float32):
+                  t_end: float = 30.0, dtype=jnp.float32, progress=None, series: bool = False):
     """Fixed cylinder D = 1, uniform inflow U = 1 at Re = 40; steady drag and recirculation length.
 
     Inflow on x-, convective outflow on x+, slip walls on y+- (blockage D/ly); cylinder at
     (0.3 lx, ly/2).  Returns the surface-stress drag split in pressure and viscous parts, the
-    momentum-exchange drag, lift and L_r / D.
+    momentum-exchange drag, lift and L_r / D.  ``progress(t, t_end, steps)`` is called after each
+    chunk; ``series``: also the drag coefficients of every step (:func:`_force_series`).
     """
     res = res or (10 if quick else 20)
     D, h = 1.0, 1.0 / res
@@ -133,7 +145,7 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1))))
     t0 = time.perf_counter()
     st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 40.0), t_end=t_end, cfl=0.3, chunk=200,
-                             bodies=b)
+                             bodies=b, callback=_chunk_progress(progress, t_end))
     wall = time.perf_counter() - t0
     steps = sum(len(i.t) for i in hist)
     F = hist[-1].forces
@@ -148,11 +160,15 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
     i0 = np.searchsorted(xf, xc[0] + D / 2)
     i = i0 + int(np.argmax(uc[i0:] > 0))
     xr = xf[i - 1] - uc[i - 1] * (xf[i] - xf[i - 1]) / (uc[i] - uc[i - 1])
-    return {"cd_mean": cd["pressure"] + cd["viscous"], "cd_pressure": cd["pressure"],
-            "cd_viscous": cd["viscous"], "cd_momentum_exchange": cd["penalty"], "cl_mean": cl,
-            "recirculation_length": float((xr - xc[0] - D / 2) / D), "res": res, "steps": steps,
-            "max_divergence": max(float(np.max(i.max_div)) for i in hist),
-            "ns_per_cell_step": wall / steps / g.ncells * 1e9}
+    out = {"cd_mean": cd["pressure"] + cd["viscous"], "cd_pressure": cd["pressure"],
+           "cd_viscous": cd["viscous"], "cd_momentum_exchange": cd["penalty"], "cl_mean": cl,
+           "recirculation_length": float((xr - xc[0] - D / 2) / D), "res": res, "steps": steps,
+           "max_divergence": max(float(np.max(i.max_div)) for i in hist),
+           "ns_per_cell_step": wall / steps / g.ncells * 1e9}
+    if series:  # the flow is steady and symmetric: no lift to show
+        f = _force_series(hist, 0.5 * D)
+        out["series"] = {k: f[k] for k in ("t", "cd", "cd_viscous", "cd_momentum_exchange")}
+    return out
 
 
 def best_time(fn, repeats: int) -> float:
@@ -238,9 +254,24 @@ def _chunk_progress(progress, t_end):
     return callback
 
 
+def _force_series(hist, scale: float) -> dict:
+    """Time series of a body's force coefficients from ``flow.simulate``'s per-chunk records:
+    ``F / scale`` (``scale`` = 1/2 rho U^2 times the frontal length or area) of the surface
+    stress along x (drag, and its viscous part) and y (lift), and of the momentum exchange."""
+    t = np.concatenate([np.asarray(i.t) for i in hist])
+
+    def part(fn, axis):
+        return np.concatenate([np.asarray(fn(i.forces))[:, 0, axis] for i in hist]) / scale
+
+    return {"t": t, "cd": part(lambda f: f.pressure + f.viscous, 0), "cd_viscous": part(lambda f: f.viscous, 0),
+            "cl": part(lambda f: f.pressure + f.viscous, 1), "cd_momentum_exchange": part(lambda f: f.penalty, 0),
+            "cl_momentum_exchange": part(lambda f: f.penalty, 1)}
+
+
 def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0, ly: float = 16.0,
                    t_end: float | None = None, dtype=jnp.float32, mask_shift: float = 0.0,
-                   upstream: float = 12.0, advection: str = "central", cfl: float = 0.3, progress=None):
+                   upstream: float = 12.0, advection: str = "central", cfl: float = 0.3, progress=None,
+                   series: bool = False):
     """Vortex shedding behind a fixed cylinder at Re = 100: Strouhal number, mean drag, lift amplitude.
 
     References (cases.md): mean Cd 1.33-1.40, lift amplitude 0.30-0.35, St 0.164-0.169 (Wu & Shu
@@ -254,7 +285,8 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
     docs/fluid.md ("Cylinder at Re 100: domain and convection scheme"): with the inflow 8 D
     ahead the lift is 5% higher, and the limited QUICK, the solver's default for under-resolved
     flows, thickens the boundary layer at these grids (viscous drag 0.30 against 0.36 at D/16).
-    ``progress(t, t_end, steps)`` is called after each chunk.
+    ``progress(t, t_end, steps)`` is called after each chunk; ``series``: also the force
+    coefficients of every step (:func:`_force_series`).
     """
     res = res or (8 if quick else 20)
     t_end = t_end or (60.0 if quick else 150.0)
@@ -273,16 +305,8 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
                              bodies=b, config=flow.StepConfig(advection=advection),
                              callback=_chunk_progress(progress, t_end))
     wall = time.perf_counter() - t0
-    t = np.concatenate([np.asarray(i.t) for i in hist])
-    F = [i.forces for i in hist]
-
-    def coefficient(part, axis):
-        return 2.0 * np.concatenate([np.asarray(part(f))[:, 0, axis] for f in F])
-
-    fx = coefficient(lambda f: f.pressure + f.viscous, 0)
-    fy = coefficient(lambda f: f.pressure + f.viscous, 1)
-    fv = coefficient(lambda f: f.viscous, 0)
-    fpen, fpen_y = coefficient(lambda f: f.penalty, 0), coefficient(lambda f: f.penalty, 1)
+    f = _force_series(hist, 0.5 * D)
+    t, fy, fpen_y = f["t"], f["cl"], f["cl_momentum_exchange"]
     m = t > t_end * 2.0 / 3.0
     cl = fy[m] - fy[m].mean()
     cl_x = fpen_y[m] - fpen_y[m].mean()
@@ -290,19 +314,22 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
     tz = t[m][up] - cl[up] * (t[m][up + 1] - t[m][up]) / (cl[up + 1] - cl[up])
     st_num = float(D / np.mean(np.diff(tz))) if len(tz) > 2 else float("nan")
     steps = len(t)
-    return {"cd_mean": float(fx[m].mean()), "cd_viscous": float(fv[m].mean()),
-            "cd_momentum_exchange": float(fpen[m].mean()),
-            "cl_amplitude": float(0.5 * (cl.max() - cl.min())),
-            "cl_amplitude_momentum_exchange": float(0.5 * (cl_x.max() - cl_x.min())),
-            "strouhal": st_num, "res": res, "domain": [lx, ly], "upstream": upstream,
-            "advection": advection, "steps": steps,
-            "max_divergence": max(float(np.max(i.max_div)) for i in hist),
-            "ns_per_cell_step": wall / steps / g.ncells * 1e9}
+    out = {"cd_mean": float(f["cd"][m].mean()), "cd_viscous": float(f["cd_viscous"][m].mean()),
+           "cd_momentum_exchange": float(f["cd_momentum_exchange"][m].mean()),
+           "cl_amplitude": float(0.5 * (cl.max() - cl.min())),
+           "cl_amplitude_momentum_exchange": float(0.5 * (cl_x.max() - cl_x.min())),
+           "strouhal": st_num, "res": res, "domain": [lx, ly], "upstream": upstream,
+           "advection": advection, "steps": steps,
+           "max_divergence": max(float(np.max(i.max_div)) for i in hist),
+           "ns_per_cell_step": wall / steps / g.ncells * 1e9}
+    if series:
+        out["series"] = f
+    return out
 
 
 def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, lyz: float = 6.0,
                  t_end: float | None = None, dtype=jnp.float32, quarter: bool = False, progress=None,
-                 upstream: float = 3.0, advection: str = "central"):
+                 upstream: float = 3.0, advection: str = "central", series: bool = False):
     """Fixed sphere at Re = 100 (steady axisymmetric wake): drag against the correlation of Clift,
     Grace & Weber (1978), Cd = 24/Re (1 + 0.1935 Re^0.6305) = 1.087 for 20 <= Re <= 260.
 
@@ -317,7 +344,8 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
     ``advection``: the convection scheme (``flow.StepConfig``); central differences by default,
     as for :func:`cylinder_re100`: with the limited QUICK the drag at D/20 is 1.064 instead of
     1.100, most of the difference in the viscous part (docs/fluid.md, "Sphere: grid and domain").
-    ``progress(t, t_end, steps)`` is called after each chunk.
+    ``progress(t, t_end, steps)`` is called after each chunk; ``series``: also the force
+    coefficients of every step (:func:`_force_series`, on the whole sphere's frontal area).
     """
     res = res or (6 if quick else 10)
     t_end = t_end or (15.0 if quick else 25.0)
@@ -346,8 +374,12 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
     # the surface-stress drag at the end of each chunk, to show how far it has settled
     history = [[float(np.asarray(i.t)[-1]),
                 float(np.asarray(i.forces.pressure + i.forces.viscous)[-1, 0, 0]) / (0.5 * area)] for i in hist]
-    return {"cd_mean": cd, "cd_by_time": history, "cd_pressure": cdp, "cd_viscous": cd - cdp, "cd_momentum_exchange": cdx,
-            "cd_clift_grace_weber": ref, "res": res, "domain": [lx, lyz, lyz],
-            "upstream": upstream, "quarter": quarter, "advection": advection,
-            "cells": g.ncells, "steps": steps, "max_divergence": max(float(np.max(i.max_div)) for i in hist),
-            "ns_per_cell_step": wall / steps / g.ncells * 1e9}
+    out = {"cd_mean": cd, "cd_by_time": history, "cd_pressure": cdp, "cd_viscous": cd - cdp,
+           "cd_momentum_exchange": cdx, "cd_clift_grace_weber": ref, "res": res, "domain": [lx, lyz, lyz],
+           "upstream": upstream, "quarter": quarter, "advection": advection,
+           "cells": g.ncells, "steps": steps, "max_divergence": max(float(np.max(i.max_div)) for i in hist),
+           "ns_per_cell_step": wall / steps / g.ncells * 1e9}
+    if series:
+        f = _force_series(hist, 0.5 * area)  # cl: a quarter's y force is not a lift
+        out["series"] = {k: f[k] for k in ("t", "cd", "cd_viscous", "cd_momentum_exchange")}
+    return out

@@ -1,0 +1,78 @@
+"""The fluid validation flows as cases: parameters, comparison with the published values, the
+time series and profiles they write, their plots, and ``finray plot`` on their folders."""
+
+import csv
+import json
+import math
+
+import pytest
+
+from finray.cases.fluid_benchmarks import RANGES, compare
+from finray.cli import main
+
+
+def test_comparison_with_a_range_a_bound_and_a_single_published_value():
+    ranges = {"cd": (1.33, 1.40), "order": (1.9, math.inf), "div": (0.0, 1e-5), "single": (1.087, 1.087),
+              "missing": (0.1, 0.2)}
+    rows = {r["key"]: r for r in compare({"cd": 1.30, "order": 2.3, "div": 2e-5, "single": 1.1, "missing": None},
+                                         ranges)}
+    assert rows["cd"]["verdict"] == "below" and rows["cd"]["off_percent"] == pytest.approx(100 * (1.30 - 1.33) / 1.33)
+    assert rows["order"]["verdict"] == "within" and "off_percent" not in rows["order"]
+    assert rows["order"]["range"] == [1.9, None]  # no upper end (JSON has no infinity)
+    assert rows["div"]["verdict"] == "above" and rows["div"]["off_percent"] == pytest.approx(100.0)
+    assert rows["single"]["verdict"] == "above" and rows["single"]["off_percent"] == pytest.approx(100 * 0.013 / 1.087)
+    assert rows["missing"]["verdict"] == "not computed"
+    assert compare({"cd": 1.40}, {"cd": (1.33, 1.40)})[0]["verdict"] == "within"  # the ends belong to the range
+
+
+def _table(path):
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    return rows[0], [[float(x) for x in r] for r in rows[1:]]
+
+
+def test_cylinder_re100_case_takes_its_grid_from_the_command_line_and_plots_its_forces(tmp_path, capsys):
+    """A tiny grid (D/4, 8 D x 6 D, t = 3): the run folder holds the force history of every step,
+    its plot and a comparison whose verdicts follow from the values and the published ranges."""
+    out = tmp_path / "cyl"
+    args = ["run", "cylinder-re100", "--out", str(out), "--set", "res=4", "--set", "t_end=3", "--set", "lx=8",
+            "--set", "ly=6", "--set", "upstream=3"]
+    assert main(args) == 0
+    err = capsys.readouterr().err
+    data = json.loads((out / "summary.json").read_text())
+    assert data["parameters"]["res"] == 4 and data["headline"]["domain"] == [8.0, 6.0]
+    names, rows = _table(out / "timeseries.csv")
+    assert names == ["t", "cd", "cd_viscous", "cl", "cd_momentum_exchange", "cl_momentum_exchange"]
+    assert len(rows) == data["headline"]["steps"] and rows[-1][0] == pytest.approx(3.0, rel=1e-6)
+    assert (out / "forces.png").stat().st_size > 0 and data["plots"] == ["forces.png"]
+    verdicts = {r["key"]: r["verdict"] for r in data["comparison"]}
+    assert set(verdicts) == set(RANGES["cylinder-re100"])
+    v, (lo, hi) = data["headline"]["cd_mean"], RANGES["cylinder-re100"]["cd_mean"]
+    assert verdicts["cd_mean"] == ("within" if lo <= v <= hi else ("below" if v < lo else "above"))
+    assert "finray: cylinder-re100: cd_mean = " in err and "ETA" in err  # the comparison and the progress line
+    # finray plot redraws from the folder alone
+    (out / "forces.png").unlink()
+    assert main(["plot", str(out)]) == 0
+    assert (out / "forces.png").exists()
+
+
+def test_cavity_case_writes_its_centreline_profiles_with_ghias_points(tmp_path):
+    out = tmp_path / "cav"
+    assert main(["run", "cavity-re100", "--quiet", "--out", str(out), "--set", "n=16", "--set", "t_end=2"]) == 0
+    names, rows = _table(out / "profiles.csv")
+    assert names[:4] == ["y", "u", "x", "v"] and "ghia_u" in names
+    u = {round(r[0], 9): r[1] for r in rows if not math.isnan(r[0])}
+    assert u[0.0] == 0.0 and u[1.0] == 1.0  # the no-slip floor and the lid
+    assert (out / "profiles.png").exists()
+
+
+@pytest.mark.parametrize("setting, message", [
+    ("res=0", "parameter 'res' must be a whole number >= 1, got 0"),
+    ("t_end=-1", "parameter 't_end' must be a positive number, got -1"),
+    ("advection=quik", "parameter 'advection' = 'quik'; valid: quick, central, upwind"),
+    ("precision=double", "parameter 'precision' = 'double'; valid: float32, float64"),
+])
+def test_bad_parameters_of_a_fluid_case_name_the_parameter(tmp_path, capsys, setting, message):
+    assert main(["run", "cylinder-re100", "--quiet", "--out", str(tmp_path / "x"), "--set", setting]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
