@@ -389,7 +389,8 @@ def report_run(out_dir: Path) -> dict:
 
 
 def _case_of_summary(folder: Path) -> Case | None:
-    """The shipped case a run folder's ``summary.json`` names, where that case has a reporter."""
+    """The shipped case a run folder's ``summary.json`` names, where that case runs without a
+    checkpoint (no ``run.json``: a fluid validation flow) and has a reporter."""
     import json
 
     try:
@@ -398,4 +399,5 @@ def _case_of_summary(folder: Path) -> Case | None:
         return None
     _load()
     case = _REGISTRY.get(name) if isinstance(name, str) else None
-    return case if case is not None and case.builder is None and case.reporter is not None else None
+    runs_alone = case is not None and case.builder is None and case.case_file is None  # no run.json
+    return case if runs_alone and case.reporter is not None else None
