@@ -71,6 +71,7 @@ def test_cavity_case_writes_its_centreline_profiles_with_ghias_points(tmp_path):
     ("t_end=-1", "parameter 't_end' must be a positive number, got -1"),
     ("advection=quik", "parameter 'advection' = 'quik'; valid: quick, central, upwind"),
     ("precision=double", "parameter 'precision' = 'double'; valid: float32, float64"),
+    ("cfl=5", "parameter 'cfl' must be at most 1, got 5"),
 ])
 def test_bad_parameters_of_a_fluid_case_name_the_parameter(tmp_path, capsys, setting, message):
     assert main(["run", "cylinder-re100", "--quiet", "--out", str(tmp_path / "x"), "--set", setting]) == 2

@@ -103,9 +103,10 @@ def _describe(row: dict, source: str = "published") -> str:
 
 # --------------------------------------------------------------------------- checks and progress
 
-def _check(name: str, positive=(), whole=(), choices=None) -> Callable[[dict], None]:
+def _check(name: str, positive=(), whole=(), choices=None, at_most=None) -> Callable[[dict], None]:
     """A case's parameter check: ``positive`` finite numbers, ``whole`` numbers >= 1, ``choices``
-    ``{key: allowed values}``; the message names the parameter, its value and what it must be."""
+    ``{key: allowed values}``, ``at_most`` ``{key: largest value}``; the message names the
+    parameter, its value and what it must be."""
     def validate(params: dict) -> None:
         for k in whole:
             v = params[k]
@@ -115,6 +116,9 @@ def _check(name: str, positive=(), whole=(), choices=None) -> Callable[[dict], N
             v = params[k]
             if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
                 raise CaseError(f"case {name!r}: parameter {k!r} must be a positive number, got {v!r}")
+        for k, top in (at_most or {}).items():
+            if params[k] > top:
+                raise CaseError(f"case {name!r}: parameter {k!r} must be at most {top:g}, got {params[k]!r}")
         for k, allowed in (choices or {}).items():
             if params[k] not in allowed:
                 raise CaseError(f"case {name!r}: parameter {k!r} = {params[k]!r}; valid: {', '.join(allowed)}")
@@ -269,6 +273,7 @@ def _dtype(params):
 def _flows() -> list[_Flow]:
     from finray.fluid import validation as V
     from finray.fluid.advection import SCHEMES
+    from finray.fluid.flow import CFL_MAX
 
     def tg(fn):
         return lambda p, progress: fn(quick=p["quick"])
@@ -302,7 +307,8 @@ def _flows() -> list[_Flow]:
                                                    upstream=p["upstream"], advection=p["advection"], cfl=p["cfl"],
                                                    dtype=_dtype(p), progress=progress, series=True),
               validate=_check("cylinder-re100", positive=("t_end", "lx", "ly", "upstream", "cfl"), whole=("res",),
-                              choices={"precision": PRECISIONS, "advection": SCHEMES})),
+                              choices={"precision": PRECISIONS, "advection": SCHEMES},
+                              at_most={"cfl": CFL_MAX})),
         _Flow("sphere-re100", "fixed sphere at Re = 100 (3D): drag against the Clift-Grace-Weber correlation "
               "(computed in a quarter of the domain, two symmetry planes)", sphere, {"res": 6, "t_end": 15.0},
               lambda p, progress: V.sphere_re100(res=p["res"], t_end=p["t_end"], lx=p["lx"], lyz=p["lyz"],
