@@ -68,7 +68,7 @@ def test_cavity_case_writes_its_centreline_profiles_with_ghias_points(tmp_path):
 
 @pytest.mark.parametrize("setting, message", [
     ("res=0", "parameter 'res' must be a whole number >= 1, got 0"),
-    ("t_end=-1", "parameter 't_end' must be a positive number, got -1"),
+    ("t_end=-1", "parameter 't_end' must be positive, got -1"),
     ("advection=quik", "parameter 'advection' = 'quik'; valid: quick, central, upwind"),
     ("precision=double", "parameter 'precision' = 'double'; valid: float32, float64"),
     ("cfl=5", "parameter 'cfl' must be at most 1, got 5"),

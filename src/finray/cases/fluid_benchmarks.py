@@ -25,7 +25,7 @@ from typing import Callable
 import numpy as np
 
 from finray.cases import Case, register
-from finray.cases.vacuum import summary, write_summary
+from finray.cases.vacuum import check_positive, summary, write_summary
 from finray.errors import CaseError
 
 __all__ = ["REFERENCES", "RANGES", "compare"]
@@ -112,10 +112,7 @@ def _check(name: str, positive=(), whole=(), choices=None, at_most=None) -> Call
             v = params[k]
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise CaseError(f"case {name!r}: parameter {k!r} must be a whole number >= 1, got {v!r}")
-        for k in positive:
-            v = params[k]
-            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
-                raise CaseError(f"case {name!r}: parameter {k!r} must be a positive number, got {v!r}")
+        check_positive(params, name, *positive)
         for k, top in (at_most or {}).items():
             if params[k] > top:
                 raise CaseError(f"case {name!r}: parameter {k!r} must be at most {top:g}, got {params[k]!r}")

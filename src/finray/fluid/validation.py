@@ -69,13 +69,14 @@ def taylor_green_2d(quick: bool = False, nu: float = 0.05, dtype=jnp.float64):
     g = Grid((n, n), h, [("periodic", "periodic")] * 2, dtype=dtype)
     u0 = g.velocity_from_function(lambda x, y: (np.sin(x) * np.cos(y), -np.cos(x) * np.sin(y)))
     terr = []
-    for dt in (0.04, 0.02, 0.01):  # "time_steps" below
+    dts = (0.04, 0.02, 0.01)
+    for dt in dts:
         st, _ = flow.run_chunk(flow.initial_state(g, u0), dt, g, flow.params(g, nu_t), int(round(Tt / dt)),
                                None, flow.StepConfig(advection="central"))
         terr.append(_max_err(st.u, tuple(c * np.exp(-2 * nu_t * kh2 * Tt) for c in u0)))
     return {"order_space": min(_orders(errs)), "order_time": min(_orders(terr)),
             "max_divergence": max(divs), "grids": list(ns), "errors_space": errs, "errors_time": terr,
-            "time_steps": [0.04, 0.02, 0.01]}
+            "time_steps": list(dts)}
 
 
 def beltrami_3d(quick: bool = False, nu: float = 0.1, dtype=jnp.float64):
