@@ -8,6 +8,7 @@ as one line without a traceback, and the exit status is 2.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from pathlib import Path
@@ -103,10 +104,12 @@ def _cmd_run(args) -> int:
         raise FinrayError(held)
     if sweep is None:
         check(overrides)  # a bad --set fails before the run is announced or its folder made
+        fresh = not out.exists()
         _check_writable(out)
         if progress:
             print(f"finray: running {name}{' (quick)' if args.quick else ''} -> {out}", file=sys.stderr)
-        data = run(out, overrides)
+        with _removed_if_left_empty(out, fresh):
+            data = run(out, overrides)
         print(json.dumps(data["headline"], indent=2))
         if progress:
             files = ", ".join(sorted(p.name for p in out.iterdir() if not p.name.startswith(".")))
@@ -194,6 +197,19 @@ def _check_writable(out: Path) -> None:
         probe.unlink()
     except OSError as exc:
         raise FinrayError(f"cannot write into the output folder {out}: {exc.strerror or exc}") from None
+
+
+@contextlib.contextmanager
+def _removed_if_left_empty(out: Path, fresh: bool):
+    """Remove the output folder this run made (``fresh``) if the run fails before it writes
+    anything into it (e.g. a solver that refuses its set-up), so that no empty folder is left."""
+    try:
+        yield
+    except BaseException:
+        if fresh:
+            with contextlib.suppress(OSError):
+                out.rmdir()  # only an empty folder
+        raise
 
 
 def _run_sweep(name, out: Path, overrides: dict, sweep, run, progress: bool, check) -> int:

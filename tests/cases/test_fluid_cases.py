@@ -77,3 +77,14 @@ def test_bad_parameters_of_a_fluid_case_name_the_parameter(tmp_path, capsys, set
     assert main(["run", "cylinder-re100", "--quiet", "--out", str(tmp_path / "x"), "--set", setting]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_a_set_up_the_solver_refuses_leaves_no_empty_output_folder(tmp_path, capsys):
+    # lx = 1: the cylinder (D = 1, centred at 0.3 lx) crosses the inflow face; the parameter
+    # check passes, the solver's body check refuses it after the folder is made
+    assert main(["run", "cylinder-re40", "--quiet", "--out", str(tmp_path / "x"), "--set", "lx=1"]) == 2
+    assert "reaches the domain boundary x-" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+    (tmp_path / "y").mkdir()  # a folder that was there before is left as it was
+    assert main(["run", "cylinder-re40", "--quiet", "--out", str(tmp_path / "y"), "--set", "lx=1"]) == 2
+    assert (tmp_path / "y").is_dir()
