@@ -115,7 +115,7 @@ def _cmd_run(args) -> int:
             files = ", ".join(sorted(p.name for p in out.iterdir() if not p.name.startswith(".")))
             print(f"finray: wrote {out}: {files}", file=sys.stderr)
         return 0
-    return _run_sweep(name, out, overrides, sweep, run, progress, check)
+    return _run_sweep(name, out, overrides, sweep, run, progress, check, args.quick)
 
 
 def _previous_run(out: Path) -> tuple[str | None, bool]:
@@ -212,7 +212,7 @@ def _removed_if_left_empty(out: Path, fresh: bool):
         raise
 
 
-def _run_sweep(name, out: Path, overrides: dict, sweep, run, progress: bool, check) -> int:
+def _run_sweep(name, out: Path, overrides: dict, sweep, run, progress: bool, check, quick: bool = False) -> int:
     """One run per value into ``OUT/key=value/``; ``OUT/sweep.json`` collects the headlines.
 
     ``check(overrides)`` validates each value's input first, so that a bad value stops the sweep
@@ -232,7 +232,8 @@ def _run_sweep(name, out: Path, overrides: dict, sweep, run, progress: bool, che
         except FinrayError as exc:
             raise FinrayError(f"--sweep {key}={text}: {exc}") from None
     _check_writable(out)  # makes the folder
-    record = {"case": name, "key": key, "values": [v for _, v in values], "overrides": overrides, "runs": []}
+    record = {"case": name, "key": key, "values": [v for _, v in values], "folders": folders, "quick": bool(quick),
+              "overrides": overrides, "runs": []}
     for (text, value), folder in zip(values, folders):
         sub = out / folder
         if progress:
@@ -274,7 +275,8 @@ def _cmd_plot(args) -> int:
 
     data = report_run(Path(args.dir))
     print(json.dumps(data["headline"], indent=2))
-    print(f"finray: wrote {Path(args.dir) / 'summary.json'} and {', '.join(data['plots'])}", file=sys.stderr)
+    written = data.get("written", ["summary.json", *data["plots"]])
+    print(f"finray: wrote in {args.dir}: {', '.join(written) or 'nothing (no finished run)'}", file=sys.stderr)
     return 0
 
 

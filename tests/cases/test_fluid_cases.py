@@ -88,3 +88,30 @@ def test_a_set_up_the_solver_refuses_leaves_no_empty_output_folder(tmp_path, cap
     (tmp_path / "y").mkdir()  # a folder that was there before is left as it was
     assert main(["run", "cylinder-re40", "--quiet", "--out", str(tmp_path / "y"), "--set", "lx=1"]) == 2
     assert (tmp_path / "y").is_dir()
+
+
+def test_a_grid_study_from_the_command_line_is_plotted_against_the_published_range_and_resumed(tmp_path, capsys):
+    """``--sweep res=4,5`` of a fluid case: ``finray plot`` on the sweep folder redraws each run's
+    plots and the judged numbers against the swept value (sweep.png); ``finray resume`` runs
+    again a run that never finished (here: its folder removed) and leaves the finished one."""
+    out = tmp_path / "study"
+    args = ["run", "cylinder-re100", "--quiet", "--out", str(out), "--set", "t_end=2", "--set", "lx=8",
+            "--set", "ly=6", "--set", "upstream=3", "--sweep", "res=4,5"]
+    assert main(args) == 0
+    rec = json.loads((out / "sweep.json").read_text())
+    assert rec["folders"] == ["res=4", "res=5"] and rec["quick"] is False
+    assert main(["plot", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "sweep.png, res=4/forces.png, res=5/forces.png" in err
+    assert (out / "sweep.png").stat().st_size > 0
+    first = (out / "res=4" / "timeseries.csv").stat().st_mtime_ns
+    for p in (out / "res=5").iterdir():
+        p.unlink()
+    (out / "res=5").rmdir()
+    rec["runs"] = rec["runs"][:1]
+    (out / "sweep.json").write_text(json.dumps(rec))
+    assert main(["resume", str(out), "--quiet"]) == 0
+    again = json.loads((out / "res=5" / "summary.json").read_text())
+    assert again["parameters"]["res"] == 5 and again["parameters"]["t_end"] == 2
+    assert [r["folder"] for r in json.loads((out / "sweep.json").read_text())["runs"]] == ["res=4", "res=5"]
+    assert (out / "res=4" / "timeseries.csv").stat().st_mtime_ns == first  # the finished run is not run again

@@ -301,14 +301,118 @@ def case_of_run(meta: dict, out_dir: Path | None = None) -> tuple[Case, dict]:
     return case, resolve_params(case, bool(meta.get("quick")), meta.get("params") or {})
 
 
-def _sweep_case(out_dir: Path) -> tuple[Case, dict] | None:
+def _sweep_case(out_dir: Path) -> tuple[Case | None, dict] | None:
+    """``(case, record)`` of a sweep folder (None if ``out_dir`` is not one). ``case`` is the
+    shipped sweep case that made it, or None for a sweep given on the command line (``--sweep``,
+    of any case or case file: :func:`_report_plain_sweep`, :func:`_resume_plain_sweep`)."""
     rec = read_sweep(out_dir)
     if rec is None or (Path(out_dir) / "run.json").exists():
         return None
-    case = get_case(rec.get("case", "?"))
-    if case.sweep is None:
-        raise CaseError(f"{out_dir}/{SWEEP} names case {case.name!r}, which is not a sweep case")
-    return case, rec
+    _load()
+    case = _REGISTRY.get(rec.get("case"))
+    made_by_case = case is not None and case.sweep is not None and rec.get("key") == case.sweep[0] \
+        and "folders" not in rec  # the command line's record lists its folders
+    return (case if made_by_case else None), rec
+
+
+def _plain_sweep_runs(out: Path, rec: dict) -> list[tuple[Any, str, Path]]:
+    """``(value, folder name, folder)`` of each run of a command-line sweep record."""
+    key, values = rec.get("key"), rec.get("values")
+    if not isinstance(key, str) or not isinstance(values, list):
+        raise CaseError(f"{out / SWEEP} names no swept key and values: it is not a sweep record")
+    folders = rec.get("folders") or [sweep_folder(key, v) for v in values]
+    return [(v, f, out / f) for v, f in zip(values, folders)]
+
+
+#: headline entries that describe a run rather than its result (not plotted against the sweep)
+_BOOKKEEPING = {"steps", "ns_per_cell_step", "max_divergence", "res", "n", "wall_seconds", "cells"}
+
+
+def _sweep_panels(key: str, summaries: list[dict | None]) -> list[dict]:
+    """The quantities a sweep plot shows: those each run is judged by (its summary's
+    ``comparison``, with the published range), else the numbers of its headline that vary."""
+    done = [s for s in summaries if s]
+    judged = next((s["comparison"] for s in done if s.get("comparison")), None)
+    if judged:
+        panels = []
+        for row in judged:
+            rng = row.get("range")
+            rng = (row["reference"], row["reference"]) if "reference" in row else (tuple(rng) if rng else None)
+            panels.append({"name": row["key"], "range": rng})
+    else:
+        first = done[0].get("headline") or {}
+        names = [k for k, v in first.items() if isinstance(v, (int, float)) and not isinstance(v, bool)
+                 and k != key and k not in _BOOKKEEPING]
+        names = [k for k in names if len({(s.get("headline") or {}).get(k) for s in done}) > 1][:6]
+        panels = [{"name": k} for k in names]
+    for panel in panels:
+        panel["y"] = [None if not s else _number_or_none((s.get("headline") or {}).get(panel["name"]))
+                      for s in summaries]
+    return panels
+
+
+def _number_or_none(v):
+    return v if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) else None
+
+
+def _report_plain_sweep(out: Path, rec: dict) -> dict:
+    """Report each run of a command-line sweep (its own plots redrawn) and plot the headline
+    quantities against the swept value (``sweep.png``, with the published ranges where the runs
+    are judged against them)."""
+    import json
+
+    from finray.io.plots import plot_sweep
+
+    runs, plots, summaries = [], [], []
+    for value, folder, sub in _plain_sweep_runs(out, rec):
+        summary = None
+        if (sub / "run.json").exists() or (sub / "summary.json").exists():
+            data = report_run(sub)
+            plots += [f"{folder}/{p}" for p in data.get("plots", [])]
+            try:
+                summary = json.loads((sub / "summary.json").read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                summary = {"headline": data.get("headline") or {}}
+        summaries.append(summary)
+        runs.append({"value": value, "folder": folder, "headline": summary and summary.get("headline")})
+    key = rec["key"]
+    panels = _sweep_panels(key, summaries) if sum(s is not None for s in summaries) >= 2 else []
+    written = []
+    if panels:
+        values = [r["value"] for r in runs]
+        plot_sweep(out / "sweep.png", key, values, panels, f"{rec.get('case', '')}: {key} sweep")
+        written = ["sweep.png"]
+    return {"headline": {"key": key, "runs": runs}, "plots": written + plots, "written": written + plots}
+
+
+def _resume_plain_sweep(out: Path, rec: dict, progress: bool) -> dict:
+    """Continue a command-line sweep: interrupted runs resumed from their checkpoints, runs that
+    never finished without one (or never started) run again with the sweep's parameters."""
+    import sys
+
+    from finray.io.output import write_json
+
+    key = rec["key"]
+    _load()
+    case = _REGISTRY.get(rec.get("case"))
+    finished = {r.get("folder") for r in rec.get("runs") or []}
+    for value, folder, sub in _plain_sweep_runs(out, rec):
+        status = _status(sub)
+        if status == "complete" or (status is None and folder in finished and (sub / "summary.json").exists()):
+            continue
+        if progress:
+            print(f"finray: sweep {key} = {value} -> {sub}" + (f" ({status})" if status else ""), file=sys.stderr)
+        if status is not None:
+            data = resume_run(sub, progress=progress)
+        elif case is None:
+            raise CaseError(f"{sub} has no run to resume and {out / SWEEP} names no shipped case to rerun it "
+                            f"with: run it again with finray run CASE --set {key}={value} --out {sub}")
+        else:
+            data = case.run(sub, bool(rec.get("quick")), {**(rec.get("overrides") or {}), key: value}, progress)
+        rec["runs"] = [r for r in rec.get("runs") or [] if r.get("folder") != folder] + [
+            {"value": value, "folder": folder, "headline": data["headline"]}]
+        write_json(out / SWEEP, rec)
+    return _report_plain_sweep(out, rec)
 
 
 def resume_run(out_dir: Path, progress: bool = True, periods: float | None = None) -> dict:
@@ -325,6 +429,8 @@ def resume_run(out_dir: Path, progress: bool = True, periods: float | None = Non
         if periods is not None:
             raise CaseError(f"{out} is a sweep: extend each of its runs with finray resume {out}/KEY=VALUE --periods N")
         case, rec = sw
+        if case is None:
+            return _resume_plain_sweep(out, rec, progress)
         return case._run_sweep(out, bool(rec.get("quick")), rec.get("overrides") or {}, progress, {},
                                resume=True)
     meta = runner.read_run(out)
@@ -378,7 +484,10 @@ def report_run(out_dir: Path) -> dict:
 
     sw = _sweep_case(Path(out_dir))
     if sw is not None:
-        return sw[0].sweep_reporter(Path(out_dir))
+        case, rec = sw
+        if case is None or case.sweep_reporter is None:
+            return _report_plain_sweep(Path(out_dir), rec)
+        return case.sweep_reporter(Path(out_dir))
     folder = Path(out_dir)
     if not (folder / runner.RUN_JSON).exists() and (folder / "summary.json").exists():
         case = _case_of_summary(folder)  # a run without a checkpoint (fluid validation): its summary

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["plot_reference_body", "plot_reference_kinematics", "plot_vorticity", "plot_vorticity_instants",
-           "animate_vorticity", "limit_to_settled"]
+           "animate_vorticity", "limit_to_settled", "plot_sweep"]
 
 
 def _plt():
@@ -308,3 +308,43 @@ def save_figure(fig, path: Path, dpi: int = 110) -> Path:
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return Path(path)
+
+
+def plot_sweep(path: Path, key: str, values, panels: list[dict], title: str) -> Path:
+    """One panel per headline quantity against the swept parameter ``key``.
+
+    ``panels``: ``{"name", "y"}`` (one value per entry of ``values``, None where a run has none)
+    and optionally ``"range": (lo, hi)`` (a published range, shaded; ``lo == hi`` a single value,
+    drawn as a line; ``hi = None`` a bound). Numeric ``values`` are the x axis; others are
+    placed in order and labelled."""
+    plt = _plt()
+    numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+    x = np.asarray(values, float) if numeric else np.arange(len(values), dtype=float)
+    n = len(panels)
+    cols = min(n, 3)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.4 * rows), squeeze=False)
+    for ax, panel in zip(axes.flat, panels):
+        y = np.asarray([np.nan if v is None else v for v in panel["y"]], float)
+        ax.plot(x, y, "o-", color="C0")
+        pad = 0.05 * (x.max() - x.min()) if x.max() > x.min() else 0.5
+        ax.set_xlim(x.min() - pad, x.max() + pad)
+        if not np.any(np.isfinite(y)):
+            ax.text(0.5, 0.5, "not computed in these runs", transform=ax.transAxes, ha="center", color="0.4")
+        rng = panel.get("range")
+        if rng is not None:
+            lo, hi = rng
+            if hi is not None and lo == hi:
+                ax.axhline(lo, color="C2", lw=1.2, label=f"published {lo:.4g}")
+            elif hi is not None and lo > 0:
+                ax.axhspan(lo, hi, color="C2", alpha=0.2, label=f"published {lo:g}-{hi:g}")
+            ax.legend(fontsize=7)
+        ax.set_title(panel["name"], fontsize=10)
+        ax.set_xlabel(key)
+        if not numeric:
+            ax.set_xticks(x, [str(v) for v in values])
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    fig.suptitle(title)
+    return save_figure(fig, path)
