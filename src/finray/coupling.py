@@ -359,6 +359,11 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
     if config.time_scheme not in flow._TABLEAUX:
         raise ModelError(f"time scheme {config.time_scheme!r} is for fluid-only runs: the coupled step "
                          f"projects every stage ({', '.join(flow._TABLEAUX)})")
+    if config.prescribed_only:
+        # the momentum projection weighs each face by its mask (alpha = chi), and the velocity the
+        # projection leaves inside a free body is how the pressure moves it
+        raise ModelError(f"{' and '.join(config.prescribed_only)} apply to bodies with prescribed motion "
+                         "(the fluid step) only, not to a coupled run")
     a_s, b_s = flow._TABLEAUX[config.time_scheme][:2]
     dtf = jnp.asarray(dt, grid.dtype)
     mbd = advance_configuration(model, cs.mbd, dt)

@@ -119,6 +119,9 @@ def test_bad_coupled_input_gives_clear_errors():
     with pytest.raises(ModelError, match="'rk2-lagged-pressure' is for fluid-only runs"):
         coupling.simulate_coupled(model, ok, grid, prm, s, 0.01, 1,
                                   config=flow.StepConfig(time_scheme=flow.ONE_PROJECTION))
+    with pytest.raises(ModelError, match="band_time and pressure_guess apply to bodies with prescribed motion"):
+        coupling.simulate_coupled(model, ok, grid, prm, s, 0.01, 1,
+                                  config=flow.StepConfig(band_time=0.01, pressure_guess=True))
     with pytest.raises(ModelError, match="got 2 shapes for 3 bodies"):
         coupling.simulate_coupled(model, thin[:2], grid, prm, s, 0.01, 1)
     # two sibling fins hinged at the same place: not neighbours, they overlap

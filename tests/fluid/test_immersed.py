@@ -102,7 +102,9 @@ def test_two_bodies_forces_are_separate_and_symmetric():
     np.testing.assert_allclose(float(M[0]), -float(M[1]), atol=1e-6 * float(F[0, 0]))
 
 
-def test_gradient_of_drag_wrt_inflow_speed_matches_finite_difference():
+@pytest.mark.parametrize("config", [flow.StepConfig(), flow.StepConfig(band_time=0.02, pressure_guess=True)],
+                         ids=["default", "timed-band"])
+def test_gradient_of_drag_wrt_inflow_speed_matches_finite_difference(config):
     def drag(U):
         g = Grid((40, 24), 0.1, [(inflow(jnp.stack([U, 0.0 * U])), "outflow"), ("slip", "slip")],
                  dtype=jnp.float64)
@@ -110,7 +112,7 @@ def test_gradient_of_drag_wrt_inflow_speed_matches_finite_difference():
         u0 = (U * jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1)))
         st = flow.FlowState(u0, jnp.zeros(g.shape), jnp.asarray(0.0))
         prm = flow.FlowParams(jnp.asarray(0.05), jnp.zeros(2), jnp.asarray(1.0))
-        st, info = flow.run_chunk(st, 0.02, g, prm, 8, b)
+        st, info = flow.run_chunk(st, 0.02, g, prm, 8, b, config)
         return info.forces.pressure[-1, 0, 0] + info.forces.viscous[-1, 0, 0]
 
     U = 1.0
@@ -314,3 +316,42 @@ def test_moving_frame_with_body_is_exactly_galilean():
         a, c = np.asarray(getattr(i0.forces, name)), np.asarray(getattr(i1.forces, name))
         np.testing.assert_allclose(c, a, atol=1e-9 * np.abs(a).max())
     assert float(i0.forces.pressure[-1, 0, 0]) > 0.1
+
+
+def _steady_cylinder(cfl, config, res=8, re=20.0, t_end=6.0):
+    """Cylinder D = 1 at Re = 20 in an 8 D x 6 D channel (slip walls), D/8: surface-stress drag,
+    momentum-exchange drag (means of the last 20 steps) and the largest velocity on a solid face."""
+    g = Grid((8 * res, 6 * res), 1.0 / res, [(inflow((1.0, 0.0)), "outflow"), ("slip", "slip")],
+             dtype=jnp.float32)
+    b = disk_bodies(g, [(2.4, 3.0)], 0.5)
+    st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1))))
+    st, hist = flow.simulate(st, g, flow.params(g, 1.0 / re), t_end=t_end, cfl=cfl, chunk=100, bodies=b,
+                             config=config)
+    F = hist[-1].forces
+    un = immersed.union(b, g)
+    solid = max(float(jnp.max(jnp.abs(jnp.where(c >= 1, u, 0.0)))) for c, u in zip(un.chi_face, st.u))
+    return (2 * float(np.mean(np.asarray(F.pressure + F.viscous)[-20:, 0, 0])),
+            2 * float(np.mean(np.asarray(F.penalty)[-20:, 0, 0])), solid)
+
+
+def test_a_timed_band_and_the_pressure_guess_make_the_steady_drag_independent_of_dt():
+    """Each stage imposing the solid fraction (alpha = chi) relaxes the band's slip at the rate
+    1/dt, and the projection after the penalisation leaves -dt grad p on the solid faces: the
+    steady flow depends on dt (at D/8 the drag by more than 1% when dt is halved; 0.8% at
+    D/16, Re 40, docs/fluid.md). With a fixed band_time and the pressure guess it changes by
+    less than 0.2% (measured: 0.08%), and the solid faces' velocity is ten times smaller."""
+    default = [_steady_cylinder(c, flow.StepConfig()) for c in (0.4, 0.2)]
+    timed = [_steady_cylinder(c, flow.StepConfig(band_time=0.025, pressure_guess=True)) for c in (0.4, 0.2)]
+    for route in (0, 1):  # surface stress, momentum exchange
+        assert abs(default[1][route] / default[0][route] - 1) > 0.01, default
+        assert abs(timed[1][route] / timed[0][route] - 1) < 0.002, timed
+    assert timed[0][2] < 0.1 * default[0][2], (timed, default)
+    # the same flow: the drags of the two schemes within 2% of each other
+    np.testing.assert_allclose(timed[0][0], default[0][0], rtol=0.02)
+
+
+def test_band_time_is_checked():
+    with pytest.raises(FluidError, match="band_time must be a positive time"):
+        flow.StepConfig(band_time=0.0)
+    with pytest.raises(FluidError, match="band_time applies to lam = inf only"):
+        flow.StepConfig(band_time=0.01, lam=100.0)

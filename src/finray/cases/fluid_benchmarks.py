@@ -267,6 +267,20 @@ def _dtype(params):
     return jnp.float64 if params["precision"] == "float64" else jnp.float32
 
 
+#: how the fixed bodies are penalised (``flow.StepConfig``): "stage", each Runge-Kutta stage
+#: imposes the mask's solid fraction (the default); "timed", the band relaxes over ``band_time``
+#: (in cell passage times h / U) and each stage penalises towards the pressure gradient its
+#: projection subtracts, which makes a steady flow independent of dt (docs/fluid.md)
+PENALISATIONS = ("stage", "timed")
+
+
+def _penalty(p) -> dict:
+    """The penalisation keywords of a validation flow from a case's parameters."""
+    if p["penalisation"] == "stage":
+        return {}
+    return {"band_time": p["band_time"] / p["res"], "pressure_guess": True}  # h / U with D = U = 1
+
+
 def _flows() -> list[_Flow]:
     from finray.fluid import validation as V
     from finray.fluid.advection import SCHEMES
@@ -277,11 +291,12 @@ def _flows() -> list[_Flow]:
 
     cavity = {"n": 128, "t_end": 20.0, "precision": "float32"}
     cav_check = _check("cavity", positive=("t_end",), whole=("n",), choices={"precision": PRECISIONS})
-    re40 = {"res": 20, "t_end": 30.0, "lx": 16.0, "ly": 12.0, "precision": "float32"}
+    pen = {"penalisation": "stage", "band_time": 0.2}
+    re40 = {"res": 20, "t_end": 30.0, "lx": 16.0, "ly": 12.0, "precision": "float32", **pen}
     re100 = {"res": 20, "t_end": 150.0, "lx": 28.0, "ly": 16.0, "upstream": 12.0, "advection": "central",
-             "cfl": 0.3, "precision": "float32"}
+             "cfl": 0.3, "precision": "float32", **pen}
     sphere = {"res": 10, "t_end": 25.0, "lx": 10.0, "lyz": 6.0, "upstream": 3.0, "advection": "central",
-              "quarter": True, "precision": "float32"}
+              "quarter": True, "precision": "float32", **pen}
     return [
         _Flow("taylor-green-2d", "2D Taylor-Green vortex: order of accuracy in space and time, divergence",
               {"quick": False}, {"quick": True}, tg(V.taylor_green_2d), table=None),
@@ -295,25 +310,27 @@ def _flows() -> list[_Flow]:
                                                       progress=progress, series=True), "profiles.csv", cav_check),
         _Flow("cylinder-re40", "fixed circular cylinder at Re = 40: drag and recirculation length", re40, {"res": 10},
               lambda p, progress: V.cylinder_re40(res=p["res"], lx=p["lx"], ly=p["ly"], t_end=p["t_end"],
-                                                  dtype=_dtype(p), progress=progress, series=True),
-              validate=_check("cylinder-re40", positive=("t_end", "lx", "ly"), whole=("res",),
-                              choices={"precision": PRECISIONS})),
+                                                  dtype=_dtype(p), progress=progress, series=True, **_penalty(p)),
+              validate=_check("cylinder-re40", positive=("t_end", "lx", "ly", "band_time"), whole=("res",),
+                              choices={"precision": PRECISIONS, "penalisation": PENALISATIONS})),
         _Flow("cylinder-re100", "fixed circular cylinder at Re = 100: Strouhal number, drag, lift", re100,
               {"res": 8, "t_end": 60.0},
               lambda p, progress: V.cylinder_re100(res=p["res"], t_end=p["t_end"], lx=p["lx"], ly=p["ly"],
                                                    upstream=p["upstream"], advection=p["advection"], cfl=p["cfl"],
-                                                   dtype=_dtype(p), progress=progress, series=True),
-              validate=_check("cylinder-re100", positive=("t_end", "lx", "ly", "upstream", "cfl"), whole=("res",),
-                              choices={"precision": PRECISIONS, "advection": SCHEMES},
+                                                   dtype=_dtype(p), progress=progress, series=True, **_penalty(p)),
+              validate=_check("cylinder-re100", positive=("t_end", "lx", "ly", "upstream", "cfl", "band_time"),
+                              whole=("res",),
+                              choices={"precision": PRECISIONS, "advection": SCHEMES, "penalisation": PENALISATIONS},
                               at_most={"cfl": CFL_MAX})),
         _Flow("sphere-re100", "fixed sphere at Re = 100 (3D): drag against the Clift-Grace-Weber correlation "
               "(computed in a quarter of the domain, two symmetry planes)", sphere, {"res": 6, "t_end": 15.0},
               lambda p, progress: V.sphere_re100(res=p["res"], t_end=p["t_end"], lx=p["lx"], lyz=p["lyz"],
                                                  upstream=p["upstream"], advection=p["advection"],
                                                  quarter=p["quarter"], dtype=_dtype(p), progress=progress,
-                                                 series=True),
-              validate=_check("sphere-re100", positive=("t_end", "lx", "lyz", "upstream"), whole=("res",),
-                              choices={"precision": PRECISIONS, "advection": SCHEMES})),
+                                                 series=True, **_penalty(p)),
+              validate=_check("sphere-re100", positive=("t_end", "lx", "lyz", "upstream", "band_time"),
+                              whole=("res",),
+                              choices={"precision": PRECISIONS, "advection": SCHEMES, "penalisation": PENALISATIONS})),
     ]
 
 

@@ -87,7 +87,16 @@ class StepConfig:
     |u| ~ 1 at the cost of one gradient; in float64 none; an integer: that many refinement
     solves, no warm start); ``mask_shift``: cells by which the coupled bodies' mask transition
     is moved inward (:func:`finray.fluid.immersed.mask_from_sdf`, 0 to 1.5; 0 puts the mask's
-    1/2 level on the surface)."""
+    1/2 level on the surface).
+
+    Two options of bodies with prescribed motion (:func:`step`; a coupled run refuses them),
+    which together make the steady state of a penalised flow independent of ``dt``
+    (docs/fluid.md): ``band_time``, the relaxation time of the penalised band
+    (:func:`finray.fluid.immersed.penalty_fraction`; None: each stage imposes the solid
+    fraction, ``alpha = chi``), and ``pressure_guess``: each stage penalises towards
+    ``u_s + grad(b_i dt p_last)``, the gradient its projection is about to subtract, so that the
+    solid's velocity after the projection is ``u_s`` up to the change of the pressure over the
+    step instead of ``u_s - dt grad p``."""
 
     advection: str = "quick"
     time_scheme: str = "rk2"
@@ -95,6 +104,8 @@ class StepConfig:
     lift: tuple = (2.0, 3.0)
     refine: int | None = None
     mask_shift: float = 0.0
+    band_time: float | None = None
+    pressure_guess: bool = False
 
     def __post_init__(self):
         if self.advection not in SCHEMES:
@@ -105,6 +116,19 @@ class StepConfig:
             raise FluidError(f"penalisation factor lam must be positive (inf allowed), got {self.lam}")
         if not 0.0 <= self.mask_shift <= 1.5:
             raise FluidError(f"mask_shift must be between 0 and 1.5 cells, got {self.mask_shift}")
+        if self.band_time is not None:
+            if not (isinstance(self.band_time, (int, float)) and math.isfinite(self.band_time)
+                    and self.band_time > 0):
+                raise FluidError(f"band_time must be a positive time (or None), got {self.band_time!r}")
+            if not math.isinf(self.lam):
+                raise FluidError(f"band_time applies to lam = inf only (the mask as a volume fraction), "
+                                 f"got lam = {self.lam}")
+
+    @property
+    def prescribed_only(self) -> tuple:
+        """The options set that only the fluid step with prescribed bodies implements."""
+        return tuple(n for n, on in (("band_time", self.band_time is not None),
+                                     ("pressure_guess", self.pressure_guess)) if on)
 
 
 class StepInfo(NamedTuple):
@@ -412,8 +436,11 @@ def step(state: FlowState, dt, grid: Grid, prm: FlowParams, bodies: immersed.Bod
         un = immersed.union(bodies, grid)
         target = immersed.divergence_source(bodies, un, grid)
 
+        guess = _pressure_guess_factors(config.time_scheme) if config.pressure_guess else None
+
         def constrain(i, v, t_i):
-            v, inc = immersed.penalize(v, un, dt, config.lam)
+            shift = gradient(guess[i] * dt * state.p, grid) if guess is not None and guess[i] else None
+            v, inc = immersed.penalize(v, un, dt, config.lam, config.band_time, shift)
             incs.append(inc)
             return v, target
 
@@ -430,6 +457,15 @@ def step(state: FlowState, dt, grid: Grid, prm: FlowParams, bodies: immersed.Bod
         forces = immersed.Forces(Fp, Fv, Fpen, Mp, Mv, Mpen)
     new = FlowState(v, p, state.t + dt)
     return new, StepInfo(new.t, _max_abs(v), st.max_div, forces)
+
+
+def _pressure_guess_factors(time_scheme: str) -> tuple:
+    """Stage ``i``'s projection potential in units of ``dt p`` (``StepConfig.pressure_guess``):
+    ``b_i`` of the SSP tableau (the warm start of :func:`stage_projection`); with one projection
+    per step, 0 for the predictor (it already carries ``- dt grad p_last``) and 1 after."""
+    if time_scheme == ONE_PROJECTION:
+        return (0.0, 1.0)
+    return _TABLEAUX[time_scheme][1]
 
 
 def _internal_momentum_rate(b1, b0, grid, dt, rho):

@@ -205,26 +205,43 @@ def union(bodies: Bodies, grid: Grid) -> Union:
     return Union(chi, owner, tuple(cf), tuple(us), tuple(of))
 
 
-def penalty_fraction(chi, dt, lam: float):
-    """``alpha = lam dt chi / (1 + lam dt chi)`` of :func:`penalize`; ``chi`` for ``lam = inf``."""
+def penalty_fraction(chi, dt, lam: float, band_time: float | None = None):
+    """``alpha = lam dt chi / (1 + lam dt chi)`` of :func:`penalize`; ``chi`` for ``lam = inf``.
+
+    ``band_time`` (``lam = inf`` only): ``alpha = 1 - (1 - chi)^(dt / band_time)``, the fraction
+    of a face's slip removed over ``dt`` by a relaxation at the rate ``-ln(1 - chi) / band_time``
+    (infinite on the solid faces, ``chi = 1``). Each stage with ``alpha = chi`` removes the
+    fraction ``chi`` whatever ``dt``, so its rate is ``1/dt``: the steady slip on the band's faces
+    is then O(dt) and a steady flow depends on ``dt`` (the Re 40 cylinder's drag by 0.8% per
+    halving of dt at D/16, docs/fluid.md). With a fixed ``band_time`` the rate does not depend on
+    ``dt``; at ``dt = band_time`` the two are the same."""
     if np.isinf(lam):
-        return chi
+        if band_time is None:
+            return chi
+        fluid = jnp.where(chi < 1, 1 - chi, 1.0)  # a safe base: (1 - chi)^x has no derivative at 0
+        return jnp.where(chi < 1, 1 - fluid ** (dt / band_time), 1.0).astype(chi.dtype)
+    if band_time is not None:
+        raise FluidError("band_time applies to lam = inf (the mask as a volume fraction) only")
     k = lam * dt * chi
     return k / (1 + k)
 
 
-def penalize(u, un: Union, dt, lam: float):
+def penalize(u, un: Union, dt, lam: float, band_time: float | None = None, shift=None):
     """Implicit Brinkman penalisation ``u <- (u + lam dt chi u_s) / (1 + lam dt chi)``.
 
     Written as ``u + alpha (u_s - u)``, ``alpha = lam dt chi / (1 + lam dt chi)``.  For
     ``lam = inf`` the limit is taken on the solid *fraction* of each face, ``alpha = chi``: the solid
     part of a face moves with ``u_s``, the fluid part keeps ``u`` (the mollified mask acts as the
-    volume fraction).  Returns ``(u_new, increment)``; ``increment`` is the momentum added per unit
-    volume (used for the momentum-exchange force).
+    volume fraction); ``band_time``: :func:`penalty_fraction`.  ``shift`` (faces; None: zero) is
+    added to the target velocity, ``u + alpha (u_s + shift - u)``: the pressure-gradient guess of
+    ``finray.fluid.flow.step``.  Returns ``(u_new, increment)``; ``increment`` is the momentum
+    added per unit volume (used for the momentum-exchange force).
     """
     out, inc = [], []
-    for ua, ca, sa in zip(u, un.chi_face, un.us_face):
-        d = penalty_fraction(ca, dt, lam) * (sa - ua)
+    shift = (None,) * len(u) if shift is None else shift
+    for ua, ca, sa, ga in zip(u, un.chi_face, un.us_face, shift):
+        target = sa if ga is None else sa + ga
+        d = penalty_fraction(ca, dt, lam, band_time) * (target - ua)
         out.append(ua + d)
         inc.append(d)
     return tuple(out), tuple(inc)

@@ -127,13 +127,16 @@ def cavity(re: float = 100.0, quick: bool = False, n: int | None = None, t_end: 
 
 
 def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0, ly: float = 12.0,
-                  t_end: float = 30.0, dtype=jnp.float32, progress=None, series: bool = False):
+                  t_end: float = 30.0, dtype=jnp.float32, progress=None, series: bool = False,
+                  band_time: float | None = None, pressure_guess: bool = False):
     """Fixed cylinder D = 1, uniform inflow U = 1 at Re = 40; steady drag and recirculation length.
 
     Inflow on x-, convective outflow on x+, slip walls on y+- (blockage D/ly); cylinder at
     (0.3 lx, ly/2).  Returns the surface-stress drag split in pressure and viscous parts, the
     momentum-exchange drag, lift and L_r / D.  ``progress(t, t_end, steps)`` is called after each
     chunk; ``series``: also the drag coefficients of every step (:func:`_force_series`).
+    ``band_time``, ``pressure_guess``: the penalisation options of ``flow.StepConfig`` that make
+    this steady flow independent of ``dt`` (docs/fluid.md).
     """
     res = res or (10 if quick else 20)
     D, h = 1.0, 1.0 / res
@@ -145,8 +148,9 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
     b = immersed.make_bodies(g, [chi], [g.zeros_velocity()], [xc])
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1))))
     t0 = time.perf_counter()
+    config = flow.StepConfig(band_time=band_time, pressure_guess=pressure_guess)
     st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 40.0), t_end=t_end, cfl=0.3, chunk=200,
-                             bodies=b, callback=_chunk_progress(progress, t_end))
+                             bodies=b, config=config, callback=_chunk_progress(progress, t_end))
     wall = time.perf_counter() - t0
     steps = sum(len(i.t) for i in hist)
     F = hist[-1].forces
@@ -163,7 +167,8 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
     xr = xf[i - 1] - uc[i - 1] * (xf[i] - xf[i - 1]) / (uc[i] - uc[i - 1])
     out = {"cd_mean": cd["pressure"] + cd["viscous"], "cd_pressure": cd["pressure"],
            "cd_viscous": cd["viscous"], "cd_momentum_exchange": cd["penalty"], "cl_mean": cl,
-           "recirculation_length": float((xr - xc[0] - D / 2) / D), "res": res, "steps": steps,
+           "recirculation_length": float((xr - xc[0] - D / 2) / D), "res": res, **_penalisation(config),
+           "steps": steps,
            "max_divergence": max(float(np.max(i.max_div)) for i in hist),
            "ns_per_cell_step": wall / steps / g.ncells * 1e9}
     if series:  # the flow is steady and symmetric: no lift to show
@@ -255,6 +260,14 @@ def _chunk_progress(progress, t_end):
     return callback
 
 
+def _penalisation(config: flow.StepConfig) -> dict:
+    """How the bodies were penalised, for a run's headline: ``"stage"`` (each stage imposes the
+    solid fraction) or ``"timed"`` (a fixed ``band_time`` and/or the pressure guess)."""
+    if not config.prescribed_only:
+        return {"penalisation": "stage"}
+    return {"penalisation": "timed", "band_time": config.band_time, "pressure_guess": config.pressure_guess}
+
+
 def _force_series(hist, scale: float) -> dict:
     """Time series of a body's force coefficients from ``flow.simulate``'s per-chunk records:
     ``F / scale`` (``scale`` = 1/2 rho U^2 times the frontal length or area) of the surface
@@ -272,7 +285,7 @@ def _force_series(hist, scale: float) -> dict:
 def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0, ly: float = 16.0,
                    t_end: float | None = None, dtype=jnp.float32, mask_shift: float = 0.0,
                    upstream: float = 12.0, advection: str = "central", cfl: float = 0.3, progress=None,
-                   series: bool = False):
+                   series: bool = False, band_time: float | None = None, pressure_guess: bool = False):
     """Vortex shedding behind a fixed cylinder at Re = 100: Strouhal number, mean drag, lift amplitude.
 
     References (cases.md): mean Cd 1.33-1.40, lift amplitude 0.30-0.35, St 0.164-0.169 (Wu & Shu
@@ -287,7 +300,8 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
     ahead the lift is 5% higher, and the limited QUICK, the solver's default for under-resolved
     flows, thickens the boundary layer at these grids (viscous drag 0.30 against 0.36 at D/16).
     ``progress(t, t_end, steps)`` is called after each chunk; ``series``: also the force
-    coefficients of every step (:func:`_force_series`).
+    coefficients of every step (:func:`_force_series`). ``band_time``, ``pressure_guess``: the
+    penalisation options of ``flow.StepConfig`` that make a steady flow independent of ``dt``.
     """
     res = res or (8 if quick else 20)
     t_end = t_end or (60.0 if quick else 150.0)
@@ -302,9 +316,9 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
     bump = 0.2 * jnp.exp(-((X - xc[0] - 1.5) ** 2 + (Y - xc[1]) ** 2))
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), bump))
     t0 = time.perf_counter()
+    config = flow.StepConfig(advection=advection, band_time=band_time, pressure_guess=pressure_guess)
     st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 100.0), t_end=t_end, cfl=cfl, chunk=400,
-                             bodies=b, config=flow.StepConfig(advection=advection),
-                             callback=_chunk_progress(progress, t_end))
+                             bodies=b, config=config, callback=_chunk_progress(progress, t_end))
     wall = time.perf_counter() - t0
     f = _force_series(hist, 0.5 * D)
     t, fy, fpen_y = f["t"], f["cl"], f["cl_momentum_exchange"]
@@ -320,7 +334,7 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
            "cl_amplitude": float(0.5 * (cl.max() - cl.min())),
            "cl_amplitude_momentum_exchange": float(0.5 * (cl_x.max() - cl_x.min())),
            "strouhal": st_num, "res": res, "domain": [lx, ly], "upstream": upstream,
-           "advection": advection, "steps": steps,
+           "advection": advection, **_penalisation(config), "steps": steps,
            "max_divergence": max(float(np.max(i.max_div)) for i in hist),
            "ns_per_cell_step": wall / steps / g.ncells * 1e9}
     if series:
@@ -330,7 +344,8 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
 
 def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, lyz: float = 6.0,
                  t_end: float | None = None, dtype=jnp.float32, quarter: bool = False, progress=None,
-                 upstream: float = 3.0, advection: str = "central", series: bool = False):
+                 upstream: float = 3.0, advection: str = "central", series: bool = False,
+                 band_time: float | None = None, pressure_guess: bool = False):
     """Fixed sphere at Re = 100 (steady axisymmetric wake): drag against the correlation of Clift,
     Grace & Weber (1978), Cd = 24/Re (1 + 0.1935 Re^0.6305) = 1.087 for 20 <= Re <= 260.
 
@@ -347,6 +362,7 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
     1.100, most of the difference in the viscous part (docs/fluid.md, "Sphere: grid and domain").
     ``progress(t, t_end, steps)`` is called after each chunk; ``series``: also the force
     coefficients of every step (:func:`_force_series`, on the whole sphere's frontal area).
+    ``band_time``, ``pressure_guess``: the penalisation options of ``flow.StepConfig``.
     """
     res = res or (6 if quick else 10)
     t_end = t_end or (15.0 if quick else 25.0)
@@ -362,7 +378,8 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
     t0 = time.perf_counter()
     st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 100.0), t_end=t_end, cfl=0.3, chunk=200,
                              bodies=b, callback=_chunk_progress(progress, t_end), symmetry=symmetry,
-                             config=flow.StepConfig(advection=advection))
+                             config=(config := flow.StepConfig(advection=advection, band_time=band_time,
+                                                               pressure_guess=pressure_guess)))
     wall = time.perf_counter() - t0
     steps = sum(len(i.t) for i in hist)
     F = hist[-1].forces
@@ -377,7 +394,7 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
                 float(np.asarray(i.forces.pressure + i.forces.viscous)[-1, 0, 0]) / (0.5 * area)] for i in hist]
     out = {"cd_mean": cd, "cd_by_time": history, "cd_pressure": cdp, "cd_viscous": cd - cdp,
            "cd_momentum_exchange": cdx, "cd_clift_grace_weber": ref, "res": res, "domain": [lx, lyz, lyz],
-           "upstream": upstream, "quarter": quarter, "advection": advection,
+           "upstream": upstream, "quarter": quarter, "advection": advection, **_penalisation(config),
            "cells": g.ncells, "steps": steps, "max_divergence": max(float(np.max(i.max_div)) for i in hist),
            "ns_per_cell_step": wall / steps / g.ncells * 1e9}
     if series:
