@@ -114,13 +114,22 @@ def main(argv=None):
     ap.add_argument("--advection", default=None, choices=["quick", "central", "upwind"],
                     help="with --cylinder or --sphere: the convection scheme (default central differences, "
                          "the validation set-up; quick is the solver's default)")
+    ap.add_argument("--band-time", type=float, default=None, metavar="C",
+                    help="with --cylinder or --sphere: the timed penalisation (flow.StepConfig band_time = "
+                         "C h/U and pressure_guess), whose steady state does not depend on dt (default: each "
+                         "stage imposes the mask's solid fraction)")
     args = ap.parse_args(argv)
+    if args.band_time is not None and not args.band_time > 0:
+        ap.error(f"--band-time must be positive, got {args.band_time}")
     cylinder_only = ("cylinder_domain", "cylinder_upstream", "cylinder_t_end")
     if not args.cylinder and any(getattr(args, o) != ap.get_default(o) for o in cylinder_only):
         ap.error("--cylinder-domain, --cylinder-upstream and --cylinder-t-end go with --cylinder")
     if args.advection is not None and not (args.cylinder or args.sphere):
         ap.error("--advection goes with --cylinder or --sphere")
     scheme = {} if args.advection is None else {"advection": args.advection}
+
+    def penalty(res):
+        return {} if args.band_time is None else {"band_time": args.band_time / res, "pressure_guess": True}
     if args.cylinder and args.sphere:
         ap.error("give --cylinder or --sphere, not both")
     if args.cylinder:
@@ -171,7 +180,7 @@ def main(argv=None):
             t0 = time.perf_counter()
             show(f"cylinder-re100 D/h={res}",
                  V.cylinder_re100(res=res, dtype=dtype, lx=clx, ly=cly, upstream=cx0, t_end=args.cylinder_t_end,
-                                  progress=progress_printer(f"cylinder D/h={res}", t0), **scheme), t0)
+                                  progress=progress_printer(f"cylinder D/h={res}", t0), **scheme, **penalty(res)), t0)
         return 0
 
     if args.sphere:
@@ -180,7 +189,7 @@ def main(argv=None):
             show(f"sphere-re100 D/h={res}{' (quarter domain)' if args.quarter else ''}",
                  V.sphere_re100(res=res, dtype=dtype, quarter=args.quarter, lx=lx, lyz=lyz, upstream=x0,
                                 t_end=args.sphere_t_end, progress=progress_printer(f"sphere D/h={res}", t0),
-                                **scheme), t0)
+                                **scheme, **penalty(res)), t0)
         return 0
 
     n2 = args.size2d or (256 if args.quick else 1024)
