@@ -148,7 +148,15 @@ def _held_run(out: Path) -> str | None:
                 f"'finray resume {out}', or {hint}")
     path = out / RUN_JSON
     if not path.exists():  # a run without a driver (fluid validation, vacuum) leaves its summary
-        return f"{out} holds a finished run (summary.json): {hint}" if (out / "summary.json").exists() else None
+        if (out / "summary.json").exists():
+            return f"{out} holds a finished run (summary.json): {hint}"
+        from finray.cases import unfinished_validation_run
+
+        meta = unfinished_validation_run(out)
+        if meta is not None:
+            return (f"{out} holds an unfinished run of {meta.get('case')} (checkpoint at t = {meta.get('t', 0):.6g}, "
+                    f"{sum(meta.get('chunks') or [])} steps): continue it with 'finray resume {out}', or {hint}")
+        return None
     try:
         meta = json.loads(path.read_text(encoding="utf-8"))
         status, step, n = meta.get("status"), meta.get("step"), meta.get("n_steps")

@@ -115,3 +115,50 @@ def test_a_grid_study_from_the_command_line_is_plotted_against_the_published_ran
     assert again["parameters"]["res"] == 5 and again["parameters"]["t_end"] == 2
     assert [r["folder"] for r in json.loads((out / "sweep.json").read_text())["runs"]] == ["res=4", "res=5"]
     assert (out / "res=4" / "timeseries.csv").stat().st_mtime_ns == first  # the finished run is not run again
+
+
+def test_an_interrupted_validation_run_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch, capsys):
+    """SIGTERM during the third chunk: the run stops at the chunk's end with a checkpoint
+    (exit status 128 + 15), the folder is refused to a new run and to finray plot with the way
+    to continue, and finray resume finishes it with the force history of an uninterrupted run,
+    to the bit."""
+    import functools
+    import os
+    import signal
+
+    import numpy as np
+
+    from finray.cases import fluid_benchmarks
+    from finray.fluid import validation
+
+    monkeypatch.setattr(validation, "cylinder_re100", functools.partial(validation.cylinder_re100, chunk=12))
+    monkeypatch.setattr(fluid_benchmarks, "CHECKPOINT_SECONDS", 0.0)  # a checkpoint after every chunk
+    args = ["--set", "res=4", "--set", "t_end=3", "--set", "lx=8", "--set", "ly=6", "--set", "upstream=3"]
+    assert main(["run", "cylinder-re100", "--out", str(tmp_path / "a"), *args]) == 0
+    calls = [0]
+    line = fluid_benchmarks._ProgressLine.__call__
+
+    def progress(self, t, t_end, steps):
+        calls[0] += 1
+        if calls[0] == 3:
+            os.kill(os.getpid(), signal.SIGTERM)
+        line(self, t, t_end, steps)
+
+    monkeypatch.setattr(fluid_benchmarks._ProgressLine, "__call__", progress)
+    out = tmp_path / "b"
+    assert main(["run", "cylinder-re100", "--out", str(out), *args]) == 128 + signal.SIGTERM
+    err = capsys.readouterr().err
+    assert "interrupted at t = " in err and f"finray resume {out}" in err
+    assert (out / "checkpoint.npz").exists() and not (out / "summary.json").exists()
+    assert main(["run", "cylinder-re100", "--out", str(out), *args]) == 2
+    assert "holds an unfinished run of cylinder-re100" in capsys.readouterr().err
+    assert main(["plot", str(out)]) == 2
+    assert "continue it with finray resume" in capsys.readouterr().err
+    monkeypatch.setattr(fluid_benchmarks._ProgressLine, "__call__", line)
+    assert main(["resume", str(out)]) == 0
+    assert "resuming cylinder-re100 at t = " in capsys.readouterr().err
+    a, b = (np.loadtxt(d / "timeseries.csv", delimiter=",", skiprows=1) for d in (tmp_path / "a", out))
+    assert a.shape == b.shape and np.array_equal(a, b)
+    assert not (out / "checkpoint.npz").exists()
+    head_a, head_b = (json.loads((d / "summary.json").read_text())["headline"] for d in (tmp_path / "a", out))
+    assert head_a["cd_mean"] == head_b["cd_mean"] and head_a["steps"] == head_b["steps"]

@@ -28,7 +28,7 @@ from finray.cases import Case, register
 from finray.cases.vacuum import check_positive, summary, write_summary
 from finray.errors import CaseError
 
-__all__ = ["REFERENCES", "RANGES", "compare"]
+__all__ = ["REFERENCES", "RANGES", "compare", "save_restart", "load_restart", "restart_meta", "CHECKPOINT"]
 
 CLIFT_GRACE_WEBER_RE100 = 24 / 100 * (1 + 0.1935 * 100 ** 0.6305)
 
@@ -154,6 +154,7 @@ class _ProgressLine:
         if self.shown:
             self.stream.write("\n")
             self.stream.flush()
+            self.shown = False
 
 
 # --------------------------------------------------------------------------- tables and plots
@@ -227,28 +228,146 @@ class _Flow:
     description: str
     defaults: dict
     quick: dict
-    solve: Callable  # (params, progress) -> result dict (with "series" for the CSV)
+    solve: Callable  # (params, progress, **restart) -> result dict (with "series" for the CSV)
     table: str | None = "timeseries.csv"
     validate: Callable | None = None
+    restartable: bool = True  # takes start= and on_chunk= (validation.Restart); Taylor-Green does not
+
+
+# --------------------------------------------------------------------------- checkpoints
+
+#: the checkpoint of an unfinished validation run (the coupled runs' file name; its metadata says
+#: ``kind = "fluid validation"``); removed when the run finishes
+CHECKPOINT = "checkpoint.npz"
+#: wall seconds between two checkpoints of a validation run (one is also written on Ctrl-C/SIGTERM)
+CHECKPOINT_SECONDS = 30.0
+_KIND = "fluid validation"
+
+
+def _history_template(ndim: int, forces: bool):
+    """The tree structure of a validation run's checkpoint: the flow and its concatenated
+    per-step records (leaves are placeholders: the stored shapes are taken as they are)."""
+    from finray.fluid import flow, immersed
+
+    z = np.zeros(0)
+    state = flow.FlowState(tuple(z for _ in range(ndim)), z, z)
+    return state, flow.StepInfo(z, z, z, immersed.Forces(*(z,) * 6) if forces else None)
+
+
+def save_restart(out: Path, name: str, params: dict, restart) -> None:
+    """Write a validation run's :class:`~finray.fluid.validation.Restart` atomically, with the case
+    and its parameters, so that ``finray resume`` can continue it."""
+    import jax
+
+    from finray.io.checkpoint import save_checkpoint
+
+    hist = restart.history
+    cat = jax.tree_util.tree_map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *hist)
+    meta = {"kind": _KIND, "case": name, "params": params, "t": float(restart.t),
+            "chunks": [len(i.t) for i in hist], "ndim": len(restart.state.u),
+            "forces": hist[0].forces is not None}
+    save_checkpoint(Path(out) / CHECKPOINT, (restart.state, cat), meta)
+
+
+def restart_meta(out: Path) -> dict | None:
+    """The metadata of an unfinished validation run's checkpoint in ``out`` (None: there is none)."""
+    from finray.io.checkpoint import CheckpointError, read_checkpoint_meta
+
+    path = Path(out) / CHECKPOINT
+    if not path.exists():
+        return None
+    try:
+        meta = read_checkpoint_meta(path)
+    except (CheckpointError, ValueError, KeyError):
+        return None
+    return meta if meta.get("kind") == _KIND else None
+
+
+def load_restart(out: Path):
+    """``(Restart, meta)`` of the validation run checkpointed in ``out``."""
+    import jax
+
+    from finray.fluid.validation import Restart
+    from finray.io.checkpoint import load_checkpoint
+
+    meta = restart_meta(out)
+    if meta is None:
+        raise CaseError(f"{out} has no checkpoint of a fluid validation run")
+    (state, cat), _ = load_checkpoint(Path(out) / CHECKPOINT, _history_template(meta["ndim"], meta["forces"]),
+                                      shapes=False)
+    ends = np.cumsum([0] + list(meta["chunks"]))
+    hist = [jax.tree_util.tree_map(lambda x, a=a, b=b: x[a:b], cat) for a, b in zip(ends[:-1], ends[1:])]
+    return Restart(state, hist, float(meta["t"])), meta
+
+
+class _Checkpoints:
+    """``on_chunk`` of a validation run: a checkpoint every :data:`CHECKPOINT_SECONDS` and, when
+    a stop was asked for (Ctrl-C, SIGTERM), one at the end of the chunk, then :class:`_Stop`."""
+
+    def __init__(self, out: Path, name: str, params: dict, flag):
+        self.out, self.name, self.params, self.flag = Path(out), name, params, flag
+        self.last = time.perf_counter()
+        self.saved = None  # (t, steps) of the last checkpoint
+
+    def __call__(self, restart) -> None:
+        from finray.runner import _Stop
+
+        if self.flag.requested or time.perf_counter() - self.last >= CHECKPOINT_SECONDS:
+            self.out.mkdir(parents=True, exist_ok=True)
+            save_restart(self.out, self.name, self.params, restart)
+            self.last = time.perf_counter()
+            self.saved = (restart.t, sum(len(i.t) for i in restart.history))
+        if self.flag.requested:
+            raise _Stop
 
 
 def _runner(spec: _Flow):
-    def run(out_dir: Path, params: dict, progress: bool = True) -> dict:
+    def run(out_dir: Path, params: dict | None, progress: bool = True, resume: bool = False) -> dict:
+        """Run (or, ``resume``, continue from the folder's checkpoint) and report."""
+        import signal
+
+        from finray.errors import RunInterrupted
+        from finray.runner import _Stop, _StopFlag, _stop_on_signals
+
+        out = Path(out_dir)
+        restart = {}
+        if not resume:  # a fresh run: a stale checkpoint in the folder must not be resumed later
+            (out / CHECKPOINT).unlink(missing_ok=True)
+        else:
+            start, meta = load_restart(out)
+            params = meta["params"]
+            restart["start"] = start
+            if progress:
+                print(f"finray: resuming {spec.name} at t = {start.t:.6g} "
+                      f"({sum(meta['chunks'])} steps done) -> {out}", file=sys.stderr)
+        flag = _StopFlag()
+        saver = _Checkpoints(out, spec.name, params, flag) if spec.restartable else None
+        if saver is not None:
+            restart["on_chunk"] = saver
         line = _ProgressLine(spec.name) if progress else None
         t0 = time.perf_counter()
         try:
-            result = spec.solve(params, line)
+            with _stop_on_signals(flag, progress):
+                result = spec.solve(params, line, **restart)
+        except (_Stop, KeyboardInterrupt) as exc:
+            if saver is None or saver.saved is None:
+                raise RunInterrupted(f"{spec.name} interrupted before its first checkpoint; run it again",
+                                     flag.signum or signal.SIGINT) from None
+            t, steps = saver.saved
+            how = "checkpoint written" if isinstance(exc, _Stop) else "the last checkpoint"
+            raise RunInterrupted(f"{spec.name} interrupted at t = {t:.6g} ({steps} steps; {how}); continue "
+                                 f"with: finray resume {out}", flag.signum or signal.SIGINT, steps) from None
         finally:
             if line is not None:
                 line.close()
         series = result.pop("series", None)
         data = summary(spec.name, params, result, time.perf_counter() - t0)
         data["reference"] = REFERENCES.get(spec.name, {})
-        out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         if series is not None and spec.table:
             _write_table(out, spec.table, series)
         write_summary(out, data)
+        (out / CHECKPOINT).unlink(missing_ok=True)  # finished: nothing to resume
         data = report(spec.name, out)
         if progress:
             for row in data["comparison"]:
@@ -287,7 +406,7 @@ def _flows() -> list[_Flow]:
     from finray.fluid.flow import CFL_MAX
 
     def tg(fn):
-        return lambda p, progress: fn(quick=p["quick"])
+        return lambda p, progress, **_: fn(quick=p["quick"])
 
     cavity = {"n": 128, "t_end": 20.0, "precision": "float32"}
     cav_check = _check("cavity", positive=("t_end",), whole=("n",), choices={"precision": PRECISIONS})
@@ -299,35 +418,38 @@ def _flows() -> list[_Flow]:
               "quarter": True, "precision": "float32", **pen}
     return [
         _Flow("taylor-green-2d", "2D Taylor-Green vortex: order of accuracy in space and time, divergence",
-              {"quick": False}, {"quick": True}, tg(V.taylor_green_2d), table=None),
+              {"quick": False}, {"quick": True}, tg(V.taylor_green_2d), table=None, restartable=False),
         _Flow("taylor-green-3d", "3D decaying Beltrami (ABC) flow, exact solution: order of accuracy in space",
-              {"quick": False}, {"quick": True}, tg(V.beltrami_3d), table=None),
+              {"quick": False}, {"quick": True}, tg(V.beltrami_3d), table=None, restartable=False),
         _Flow("cavity-re100", "lid-driven cavity at Re = 100 against Ghia et al. (1982)", cavity, {"n": 32},
-              lambda p, progress: V.cavity(100, n=p["n"], t_end=p["t_end"], dtype=_dtype(p), progress=progress,
-                                           series=True), "profiles.csv", cav_check),
+              lambda p, progress, **r: V.cavity(100, n=p["n"], t_end=p["t_end"], dtype=_dtype(p), progress=progress,
+                                                series=True, **r), "profiles.csv", cav_check),
         _Flow("cavity-re1000", "lid-driven cavity at Re = 1000 against Ghia et al. (1982)", {**cavity, "t_end": 60.0},
-              {"n": 32}, lambda p, progress: V.cavity(1000, n=p["n"], t_end=p["t_end"], dtype=_dtype(p),
-                                                      progress=progress, series=True), "profiles.csv", cav_check),
+              {"n": 32}, lambda p, progress, **r: V.cavity(1000, n=p["n"], t_end=p["t_end"], dtype=_dtype(p),
+                                                           progress=progress, series=True, **r), "profiles.csv",
+              cav_check),
         _Flow("cylinder-re40", "fixed circular cylinder at Re = 40: drag and recirculation length", re40, {"res": 10},
-              lambda p, progress: V.cylinder_re40(res=p["res"], lx=p["lx"], ly=p["ly"], t_end=p["t_end"],
-                                                  dtype=_dtype(p), progress=progress, series=True, **_penalty(p)),
+              lambda p, progress, **r: V.cylinder_re40(res=p["res"], lx=p["lx"], ly=p["ly"], t_end=p["t_end"],
+                                                       dtype=_dtype(p), progress=progress, series=True,
+                                                       **_penalty(p), **r),
               validate=_check("cylinder-re40", positive=("t_end", "lx", "ly", "band_time"), whole=("res",),
                               choices={"precision": PRECISIONS, "penalisation": PENALISATIONS})),
         _Flow("cylinder-re100", "fixed circular cylinder at Re = 100: Strouhal number, drag, lift", re100,
               {"res": 8, "t_end": 60.0},
-              lambda p, progress: V.cylinder_re100(res=p["res"], t_end=p["t_end"], lx=p["lx"], ly=p["ly"],
-                                                   upstream=p["upstream"], advection=p["advection"], cfl=p["cfl"],
-                                                   dtype=_dtype(p), progress=progress, series=True, **_penalty(p)),
+              lambda p, progress, **r: V.cylinder_re100(res=p["res"], t_end=p["t_end"], lx=p["lx"], ly=p["ly"],
+                                                        upstream=p["upstream"], advection=p["advection"],
+                                                        cfl=p["cfl"], dtype=_dtype(p), progress=progress,
+                                                        series=True, **_penalty(p), **r),
               validate=_check("cylinder-re100", positive=("t_end", "lx", "ly", "upstream", "cfl", "band_time"),
                               whole=("res",),
                               choices={"precision": PRECISIONS, "advection": SCHEMES, "penalisation": PENALISATIONS},
                               at_most={"cfl": CFL_MAX})),
         _Flow("sphere-re100", "fixed sphere at Re = 100 (3D): drag against the Clift-Grace-Weber correlation "
               "(computed in a quarter of the domain, two symmetry planes)", sphere, {"res": 6, "t_end": 15.0},
-              lambda p, progress: V.sphere_re100(res=p["res"], t_end=p["t_end"], lx=p["lx"], lyz=p["lyz"],
-                                                 upstream=p["upstream"], advection=p["advection"],
-                                                 quarter=p["quarter"], dtype=_dtype(p), progress=progress,
-                                                 series=True, **_penalty(p)),
+              lambda p, progress, **r: V.sphere_re100(res=p["res"], t_end=p["t_end"], lx=p["lx"], lyz=p["lyz"],
+                                                      upstream=p["upstream"], advection=p["advection"],
+                                                      quarter=p["quarter"], dtype=_dtype(p), progress=progress,
+                                                      series=True, **_penalty(p), **r),
               validate=_check("sphere-re100", positive=("t_end", "lx", "lyz", "upstream", "band_time"),
                               whole=("res",),
                               choices={"precision": PRECISIONS, "advection": SCHEMES, "penalisation": PENALISATIONS})),

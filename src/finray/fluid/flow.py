@@ -570,8 +570,15 @@ def _failure_report(good: FlowState, dt, grid: Grid, prm: FlowParams, config: St
 def simulate(state: FlowState, grid: Grid, prm: FlowParams, t_end: float | None = None,
              n_steps: int | None = None, dt: float | None = None, cfl: float = 0.5,
              chunk: int = 100, bodies=None, bodies_fn=None, config: StepConfig = StepConfig(),
-             dt_min: float = 0.0, callback: Callable | None = None, symmetry=()):
+             dt_min: float = 0.0, callback: Callable | None = None, symmetry=(),
+             history: list | None = None, t_start: float | None = None, on_chunk: Callable | None = None):
     """Host loop: run until ``t_end`` (or for ``n_steps``), choosing ``dt`` between chunks.
+
+    To resume a run, ``history`` holds the per-chunk records of the chunks already run (they
+    count towards ``n_steps`` and open the returned history) and ``t_start`` the host time of
+    ``state`` (float64; ``state.t`` may be float32); the run then goes on as it would have
+    without the interruption. ``on_chunk(state, history, t)`` is called after each chunk (after
+    ``callback``) with the whole history so far and the host time: what a checkpoint needs.
 
     ``symmetry`` names slip faces that are mirror planes of the problem, which bodies may cross
     (``immersed.symmetry_faces``; e.g. a quarter of a sphere's domain, ``("y-", "z-")``).
@@ -608,9 +615,9 @@ def simulate(state: FlowState, grid: Grid, prm: FlowParams, t_end: float | None 
         if dt > CFL_MAX * dt_adv:
             raise FluidError(f"dt = {dt:.4g} gives CFL {dt / dt_adv:.3g} > {CFL_MAX} at the start; "
                              "this CFL can never be met")
-    history = []
-    done = 0
-    t = float(state.t)
+    history = list(history or [])
+    done = sum(len(i.t) for i in history)
+    t = float(state.t) if t_start is None else float(t_start)
     while True:
         if t_end is not None:
             remaining = t_end - t
@@ -651,4 +658,6 @@ def simulate(state: FlowState, grid: Grid, prm: FlowParams, t_end: float | None 
         t = t + n * h_dt  # host time in float64 (state.t may be float32)
         if callback is not None:
             callback(state, info)
+        if on_chunk is not None:
+            on_chunk(state, history, t)
     return state, history

@@ -16,6 +16,7 @@ Reference data (sources):
 from __future__ import annotations
 
 import time
+from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -95,8 +96,11 @@ def beltrami_3d(quick: bool = False, nu: float = 0.1, dtype=jnp.float64):
 
 
 def cavity(re: float = 100.0, quick: bool = False, n: int | None = None, t_end: float | None = None,
-           dtype=jnp.float32, progress=None, series: bool = False):
+           dtype=jnp.float32, progress=None, series: bool = False, start: Restart | None = None,
+           on_chunk: Callable | None = None, chunk: int = 400):
     """Lid-driven cavity; centreline profiles against Ghia et al. (1982) at Re = 100 or 1000.
+
+    ``start``, ``on_chunk``: resume from and report a :class:`Restart` (as the other flows).
 
     ``progress(t, t_end, steps)`` is called after each chunk; ``series``: also return the two
     centreline profiles and Ghia et al.'s points (``"series"``: ``y, u`` on x = 1/2 and ``x, v`` on
@@ -104,11 +108,9 @@ def cavity(re: float = 100.0, quick: bool = False, n: int | None = None, t_end: 
     n = n or (32 if quick else 128)
     t_end = t_end or (20.0 if re <= 100 else 60.0)
     g = Grid((n, n), 1.0 / n, [("noslip", "noslip"), ("noslip", noslip((1.0, 0.0)))], dtype=dtype)
-    t0 = time.perf_counter()
-    st, hist = flow.simulate(flow.initial_state(g), g, flow.params(g, 1.0 / re), t_end=t_end,
-                             cfl=0.5, chunk=400, callback=_chunk_progress(progress, t_end))
-    wall = time.perf_counter() - t0
-    steps = sum(len(i.t) for i in hist)
+    st, hist, wall, run = _simulate(flow.initial_state(g), g, flow.params(g, 1.0 / re), t_end, progress, start,
+                                    on_chunk, cfl=0.5, chunk=chunk)
+    steps = _steps(hist)
     u = np.asarray(st.u[0])[n // 2, :]
     v = np.asarray(st.u[1])[:, n // 2]
     y = np.concatenate([[0.0], g.coords(1), [1.0]])
@@ -118,7 +120,7 @@ def cavity(re: float = 100.0, quick: bool = False, n: int | None = None, t_end: 
     dv = np.interp(GHIA["x"], x, v_line) - GHIA[int(re)]["v"]
     out = {"max_dev_u": float(np.max(np.abs(du))), "max_dev_v": float(np.max(np.abs(dv))),
            "max_divergence": max(float(np.max(i.max_div)) for i in hist), "n": n, "steps": steps,
-           "ns_per_cell_step": wall / steps / g.ncells * 1e9}
+           "ns_per_cell_step": wall / max(run, 1) / g.ncells * 1e9}
     if series:
         out["series"] = {"y": y, "u": u_line, "x": x, "v": v_line, "ghia_y": np.asarray(GHIA["y"]),
                          "ghia_u": np.asarray(GHIA[int(re)]["u"]), "ghia_x": np.asarray(GHIA["x"]),
@@ -128,7 +130,8 @@ def cavity(re: float = 100.0, quick: bool = False, n: int | None = None, t_end: 
 
 def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0, ly: float = 12.0,
                   t_end: float = 30.0, dtype=jnp.float32, progress=None, series: bool = False,
-                  band_time: float | None = None, pressure_guess: bool = False):
+                  band_time: float | None = None, pressure_guess: bool = False, start: Restart | None = None,
+                  on_chunk: Callable | None = None, chunk: int = 200):
     """Fixed cylinder D = 1, uniform inflow U = 1 at Re = 40; steady drag and recirculation length.
 
     Inflow on x-, convective outflow on x+, slip walls on y+- (blockage D/ly); cylinder at
@@ -136,7 +139,8 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
     momentum-exchange drag, lift and L_r / D.  ``progress(t, t_end, steps)`` is called after each
     chunk; ``series``: also the drag coefficients of every step (:func:`_force_series`).
     ``band_time``, ``pressure_guess``: the penalisation options of ``flow.StepConfig`` that make
-    this steady flow independent of ``dt`` (docs/fluid.md).
+    this steady flow independent of ``dt`` (docs/fluid.md). ``on_chunk(Restart)`` is called after
+    each chunk; ``start``, a :class:`Restart` of the same set-up, resumes the run from it.
     """
     res = res or (10 if quick else 20)
     D, h = 1.0, 1.0 / res
@@ -147,12 +151,10 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
     chi = immersed.mask_from_sdf(jnp.sqrt((X - xc[0]) ** 2 + (Y - xc[1]) ** 2) - D / 2, h)
     b = immersed.make_bodies(g, [chi], [g.zeros_velocity()], [xc])
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1))))
-    t0 = time.perf_counter()
     config = flow.StepConfig(band_time=band_time, pressure_guess=pressure_guess)
-    st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 40.0), t_end=t_end, cfl=0.3, chunk=200,
-                             bodies=b, config=config, callback=_chunk_progress(progress, t_end))
-    wall = time.perf_counter() - t0
-    steps = sum(len(i.t) for i in hist)
+    st, hist, wall, run = _simulate(st, g, flow.params(g, 1.0 / 40.0), t_end, progress, start, on_chunk,
+                                    cfl=0.3, chunk=chunk, bodies=b, config=config)
+    steps = _steps(hist)
     F = hist[-1].forces
     k = min(50, F.pressure.shape[0])
     cd = {name: 2.0 * float(np.mean(np.asarray(getattr(F, name))[-k:, 0, 0]))
@@ -170,7 +172,7 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
            "recirculation_length": float((xr - xc[0] - D / 2) / D), "res": res, **_penalisation(config),
            "steps": steps,
            "max_divergence": max(float(np.max(i.max_div)) for i in hist),
-           "ns_per_cell_step": wall / steps / g.ncells * 1e9}
+           "ns_per_cell_step": wall / max(run, 1) / g.ncells * 1e9}
     if series:  # the flow is steady and symmetric: no lift to show
         f = _force_series(hist, 0.5 * D)
         out["series"] = {k: f[k] for k in ("t", "cd", "cd_viscous", "cd_momentum_exchange")}
@@ -247,10 +249,37 @@ def _disk_or_ball(g: Grid, center, radius, shift: float = 0.0):
     return immersed.mask_from_sdf(jnp.sqrt(r2) - radius, g.h, shift=shift)
 
 
-def _chunk_progress(progress, t_end):
+class Restart(NamedTuple):
+    """Where a validation run stands after a chunk: the flow, the per-chunk records so far and
+    the host time (float64). Given back as ``start``, the run goes on from there as it would
+    have without the interruption (``flow.simulate``'s ``history`` and ``t_start``)."""
+
+    state: flow.FlowState
+    history: list
+    t: float
+
+
+def _simulate(st, g: Grid, prm, t_end: float, progress, start: Restart | None, on_chunk: Callable | None, **kw):
+    """``flow.simulate`` to ``t_end`` from ``st`` or from ``start``, with the progress callback;
+    ``on_chunk(Restart)`` after each chunk. Returns ``(state, history, wall, steps)``: the wall
+    time and the number of steps of this call (not of the chunks it resumed from)."""
+    prior = [] if start is None else list(start.history)
+    extra = {} if start is None else {"history": prior, "t_start": start.t}
+    hook = None if on_chunk is None else (lambda state, hist, t: on_chunk(Restart(state, list(hist), t)))
+    t0 = time.perf_counter()
+    st, hist = flow.simulate(st if start is None else start.state, g, prm, t_end=t_end,
+                             callback=_chunk_progress(progress, t_end, _steps(prior)), on_chunk=hook, **extra, **kw)
+    return st, hist, time.perf_counter() - t0, _steps(hist) - _steps(prior)
+
+
+def _steps(hist) -> int:
+    return sum(len(i.t) for i in hist)
+
+
+def _chunk_progress(progress, t_end, steps: int = 0):
     """A ``flow.simulate`` callback that calls ``progress(t, t_end, steps)`` after each chunk
-    (nothing when ``progress`` is None)."""
-    steps_done = [0]
+    (nothing when ``progress`` is None); ``steps``: those run before (a resumed run)."""
+    steps_done = [steps]
 
     def callback(state, info):
         steps_done[0] += len(info.t)
@@ -285,7 +314,8 @@ def _force_series(hist, scale: float) -> dict:
 def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0, ly: float = 16.0,
                    t_end: float | None = None, dtype=jnp.float32, mask_shift: float = 0.0,
                    upstream: float = 12.0, advection: str = "central", cfl: float = 0.3, progress=None,
-                   series: bool = False, band_time: float | None = None, pressure_guess: bool = False):
+                   series: bool = False, band_time: float | None = None, pressure_guess: bool = False,
+                   start: Restart | None = None, on_chunk: Callable | None = None, chunk: int = 400):
     """Vortex shedding behind a fixed cylinder at Re = 100: Strouhal number, mean drag, lift amplitude.
 
     References (cases.md): mean Cd 1.33-1.40, lift amplitude 0.30-0.35, St 0.164-0.169 (Wu & Shu
@@ -302,6 +332,8 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
     ``progress(t, t_end, steps)`` is called after each chunk; ``series``: also the force
     coefficients of every step (:func:`_force_series`). ``band_time``, ``pressure_guess``: the
     penalisation options of ``flow.StepConfig`` that make a steady flow independent of ``dt``.
+    ``on_chunk(Restart)`` is called after each chunk; ``start``, a :class:`Restart` of the same
+    set-up, resumes the run from it.
     """
     res = res or (8 if quick else 20)
     t_end = t_end or (60.0 if quick else 150.0)
@@ -315,11 +347,9 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
     X, Y = g.face_centers(1)
     bump = 0.2 * jnp.exp(-((X - xc[0] - 1.5) ** 2 + (Y - xc[1]) ** 2))
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), bump))
-    t0 = time.perf_counter()
     config = flow.StepConfig(advection=advection, band_time=band_time, pressure_guess=pressure_guess)
-    st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 100.0), t_end=t_end, cfl=cfl, chunk=400,
-                             bodies=b, config=config, callback=_chunk_progress(progress, t_end))
-    wall = time.perf_counter() - t0
+    st, hist, wall, run = _simulate(st, g, flow.params(g, 1.0 / 100.0), t_end, progress, start, on_chunk,
+                                    cfl=cfl, chunk=chunk, bodies=b, config=config)
     f = _force_series(hist, 0.5 * D)
     t, fy, fpen_y = f["t"], f["cl"], f["cl_momentum_exchange"]
     m = t > t_end * 2.0 / 3.0
@@ -336,7 +366,7 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
            "strouhal": st_num, "res": res, "domain": [lx, ly], "upstream": upstream,
            "advection": advection, **_penalisation(config), "steps": steps,
            "max_divergence": max(float(np.max(i.max_div)) for i in hist),
-           "ns_per_cell_step": wall / steps / g.ncells * 1e9}
+           "ns_per_cell_step": wall / max(run, 1) / g.ncells * 1e9}
     if series:
         out["series"] = f
     return out
@@ -345,7 +375,8 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
 def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, lyz: float = 6.0,
                  t_end: float | None = None, dtype=jnp.float32, quarter: bool = False, progress=None,
                  upstream: float = 3.0, advection: str = "central", series: bool = False,
-                 band_time: float | None = None, pressure_guess: bool = False):
+                 band_time: float | None = None, pressure_guess: bool = False, start: Restart | None = None,
+                 on_chunk: Callable | None = None, chunk: int = 200):
     """Fixed sphere at Re = 100 (steady axisymmetric wake): drag against the correlation of Clift,
     Grace & Weber (1978), Cd = 24/Re (1 + 0.1935 Re^0.6305) = 1.087 for 20 <= Re <= 260.
 
@@ -362,7 +393,8 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
     1.100, most of the difference in the viscous part (docs/fluid.md, "Sphere: grid and domain").
     ``progress(t, t_end, steps)`` is called after each chunk; ``series``: also the force
     coefficients of every step (:func:`_force_series`, on the whole sphere's frontal area).
-    ``band_time``, ``pressure_guess``: the penalisation options of ``flow.StepConfig``.
+    ``band_time``, ``pressure_guess``: the penalisation options of ``flow.StepConfig``;
+    ``start``, ``on_chunk``: resume from and report a :class:`Restart` (:func:`cylinder_re100`).
     """
     res = res or (6 if quick else 10)
     t_end = t_end or (15.0 if quick else 25.0)
@@ -375,13 +407,10 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
     b = immersed.make_bodies(g, [_disk_or_ball(g, xc, D / 2)], [g.zeros_velocity()], [xc])
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1)),
                                 jnp.zeros(g.face_shape(2))))
-    t0 = time.perf_counter()
-    st, hist = flow.simulate(st, g, flow.params(g, 1.0 / 100.0), t_end=t_end, cfl=0.3, chunk=200,
-                             bodies=b, callback=_chunk_progress(progress, t_end), symmetry=symmetry,
-                             config=(config := flow.StepConfig(advection=advection, band_time=band_time,
-                                                               pressure_guess=pressure_guess)))
-    wall = time.perf_counter() - t0
-    steps = sum(len(i.t) for i in hist)
+    config = flow.StepConfig(advection=advection, band_time=band_time, pressure_guess=pressure_guess)
+    st, hist, wall, run = _simulate(st, g, flow.params(g, 1.0 / 100.0), t_end, progress, start, on_chunk,
+                                    cfl=0.3, chunk=chunk, bodies=b, symmetry=symmetry, config=config)
+    steps = _steps(hist)
     F = hist[-1].forces
     k = min(50, F.pressure.shape[0])
     area = np.pi * D ** 2 / 4 / copies
@@ -396,7 +425,7 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
            "cd_momentum_exchange": cdx, "cd_clift_grace_weber": ref, "res": res, "domain": [lx, lyz, lyz],
            "upstream": upstream, "quarter": quarter, "advection": advection, **_penalisation(config),
            "cells": g.ncells, "steps": steps, "max_divergence": max(float(np.max(i.max_div)) for i in hist),
-           "ns_per_cell_step": wall / steps / g.ncells * 1e9}
+           "ns_per_cell_step": wall / max(run, 1) / g.ncells * 1e9}
     if series:
         f = _force_series(hist, 0.5 * area)  # cl: a quarter's y force is not a lift
         out["series"] = {k: f[k] for k in ("t", "cd", "cd_viscous", "cd_momentum_exchange")}

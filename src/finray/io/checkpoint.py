@@ -82,11 +82,13 @@ def read_checkpoint_meta(path: Path) -> dict:
         return json.loads(str(z[_META]))
 
 
-def load_checkpoint(path: Path, template: Any) -> tuple[Any, dict]:
+def load_checkpoint(path: Path, template: Any, shapes: bool = True) -> tuple[Any, dict]:
     """``(tree, meta)``: the stored leaves on ``template``'s tree structure.
 
     Raises :class:`CheckpointError` naming every leaf whose shape or dtype differs from
-    the template's, or the difference in the number of leaves.
+    the template's, or the difference in the number of leaves. ``shapes=False`` takes the
+    stored shapes and dtypes as they are (records whose length grows with the run), checking
+    only the number of leaves and their names.
     """
     flat, treedef = jax.tree_util.tree_flatten_with_path(template)
     names = [jax.tree_util.keystr(p) for p, _ in flat]
@@ -103,9 +105,11 @@ def load_checkpoint(path: Path, template: Any) -> tuple[Any, dict]:
             x = z[f"leaf_{i:04d}"]
             ref_shape, ref_dtype = tuple(np.shape(ref)), np.asarray(ref).dtype
             label = name if i >= len(stored) or stored[i] == name else f"{name} (stored as {stored[i]})"
-            if tuple(x.shape) != ref_shape or x.dtype != ref_dtype:
+            if shapes and (tuple(x.shape) != ref_shape or x.dtype != ref_dtype):
                 diffs.append(f"{label}: {x.dtype}{list(x.shape)} in the checkpoint, "
                              f"{ref_dtype}{list(ref_shape)} in the set-up")
+            if not shapes and i < len(stored) and stored[i] != name:
+                diffs.append(f"{name} stored as {stored[i]}")
             leaves.append(x)
     if diffs:
         raise CheckpointError(f"checkpoint {path} does not fit the set-up: " + "; ".join(diffs))
