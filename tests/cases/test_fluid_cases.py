@@ -160,5 +160,7 @@ def test_an_interrupted_validation_run_resumes_to_the_uninterrupted_result(tmp_p
     a, b = (np.loadtxt(d / "timeseries.csv", delimiter=",", skiprows=1) for d in (tmp_path / "a", out))
     assert a.shape == b.shape and np.array_equal(a, b)
     assert not (out / "checkpoint.npz").exists()
+    assert main(["resume", str(out)]) == 2
+    assert "holds a finished run (summary.json, no checkpoint): there is nothing to resume" in capsys.readouterr().err
     head_a, head_b = (json.loads((d / "summary.json").read_text())["headline"] for d in (tmp_path / "a", out))
     assert head_a["cd_mean"] == head_b["cd_mean"] and head_a["steps"] == head_b["steps"]

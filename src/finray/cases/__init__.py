@@ -440,6 +440,9 @@ def resume_run(out_dir: Path, progress: bool = True, periods: float | None = Non
         if periods is not None:
             raise CaseError(f"{out} is a fluid validation run: --periods does not apply (give t_end to a new run)")
         return fluid.runner(out, None, progress=progress, resume=True)
+    if not (out / runner.RUN_JSON).exists() and (out / "summary.json").exists() and _case_of_summary(out):
+        raise CaseError(f"{out} holds a finished run (summary.json, no checkpoint): there is nothing to resume; "
+                        f"finray plot {out} redraws its plots")
     meta = runner.read_run(out)
     case, params = case_of_run(meta, out)
     if periods is None:
