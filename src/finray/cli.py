@@ -152,8 +152,9 @@ def _held_run(out: Path) -> str | None:
             return f"{out} holds a finished run (summary.json): {hint}"
         from finray.cases import unfinished_validation_run
 
-        meta = unfinished_validation_run(out)
-        if meta is not None:
+        unfinished = unfinished_validation_run(out)
+        if unfinished is not None:
+            meta = unfinished[1]
             return (f"{out} holds an unfinished run of {meta.get('case')} (checkpoint at t = {meta.get('t', 0):.6g}, "
                     f"{sum(meta.get('chunks') or [])} steps): continue it with 'finray resume {out}', or {hint}")
         return None

@@ -400,7 +400,7 @@ def _resume_plain_sweep(out: Path, rec: dict, progress: bool) -> dict:
         status = _status(sub)
         if status == "complete" or (status is None and folder in finished and (sub / "summary.json").exists()):
             continue
-        if status is None and _validation_restart(sub) is not None:
+        if status is None and unfinished_validation_run(sub) is not None:
             status = "interrupted"
         if progress:
             print(f"finray: sweep {key} = {value} -> {sub}" + (f" ({status})" if status else ""), file=sys.stderr)
@@ -435,11 +435,11 @@ def resume_run(out_dir: Path, progress: bool = True, periods: float | None = Non
             return _resume_plain_sweep(out, rec, progress)
         return case._run_sweep(out, bool(rec.get("quick")), rec.get("overrides") or {}, progress, {},
                                resume=True)
-    fluid = _validation_restart(out)
+    fluid = unfinished_validation_run(out)
     if fluid is not None:  # an interrupted fluid validation run: its checkpoint names case and parameters
         if periods is not None:
             raise CaseError(f"{out} is a fluid validation run: --periods does not apply (give t_end to a new run)")
-        return fluid.runner(out, None, progress=progress, resume=True)
+        return fluid[0].runner(out, None, progress=progress, resume=True)
     if not (out / runner.RUN_JSON).exists() and (out / "summary.json").exists() and _case_of_summary(out):
         raise CaseError(f"{out} holds a finished run (summary.json, no checkpoint): there is nothing to resume; "
                         f"finray plot {out} redraws its plots")
@@ -500,7 +500,7 @@ def report_run(out_dir: Path) -> dict:
         return case.sweep_reporter(Path(out_dir))
     folder = Path(out_dir)
     if not (folder / runner.RUN_JSON).exists() and not (folder / "summary.json").exists() \
-            and _validation_restart(folder) is not None:
+            and unfinished_validation_run(folder) is not None:
         raise CaseError(f"{folder} holds an interrupted fluid validation run, which writes its outputs when it "
                         f"finishes: continue it with finray resume {folder}")
     if not (folder / runner.RUN_JSON).exists() and (folder / "summary.json").exists():
@@ -511,9 +511,9 @@ def report_run(out_dir: Path) -> dict:
     return case.report(Path(out_dir))
 
 
-def _validation_restart(folder: Path) -> Case | None:
-    """The case of an interrupted fluid validation run in ``folder`` (its checkpoint, no
-    ``run.json``), or None."""
+def unfinished_validation_run(folder: Path) -> tuple[Case, dict] | None:
+    """``(case, checkpoint metadata)`` of an interrupted fluid validation run in ``folder`` (its
+    checkpoint, no ``run.json``), or None."""
     from finray.runner import RUN_JSON
 
     if (Path(folder) / RUN_JSON).exists():
@@ -528,14 +528,7 @@ def _validation_restart(folder: Path) -> Case | None:
     if case is None or case.builder is not None:
         raise CaseError(f"{Path(folder)}: its checkpoint names case {meta.get('case')!r}, which is not a fluid "
                         "validation case of this version of finray")
-    return case
-
-
-def unfinished_validation_run(folder: Path) -> dict | None:
-    """The checkpoint metadata of an interrupted fluid validation run in ``folder`` (None: none)."""
-    from finray.cases.fluid_benchmarks import restart_meta
-
-    return restart_meta(Path(folder)) if _validation_restart(folder) is not None else None
+    return case, meta
 
 
 def _case_of_summary(folder: Path) -> Case | None:

@@ -310,13 +310,14 @@ class _Checkpoints:
         self.saved = None  # (t, steps) of the last checkpoint
 
     def __call__(self, restart) -> None:
+        from finray.fluid.validation import _steps
         from finray.runner import _Stop
 
         if self.flag.requested or time.perf_counter() - self.last >= CHECKPOINT_SECONDS:
             self.out.mkdir(parents=True, exist_ok=True)
             save_restart(self.out, self.name, self.params, restart)
             self.last = time.perf_counter()
-            self.saved = (restart.t, sum(len(i.t) for i in restart.history))
+            self.saved = (restart.t, _steps(restart.history))
         if self.flag.requested:
             raise _Stop
 

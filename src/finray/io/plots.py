@@ -338,7 +338,8 @@ def plot_sweep(path: Path, key: str, values, panels: list[dict], title: str) -> 
                 ax.axhline(lo, color="C2", lw=1.2, label=f"published {lo:.4g}")
             elif hi is not None and lo > 0:
                 ax.axhspan(lo, hi, color="C2", alpha=0.2, label=f"published {lo:g}-{hi:g}")
-            ax.legend(fontsize=7)
+            if ax.get_legend_handles_labels()[0]:  # a bound (hi None, or lo 0) is not drawn
+                ax.legend(fontsize=7)
         ax.set_title(panel["name"], fontsize=10)
         ax.set_xlabel(key)
         if not numeric:
