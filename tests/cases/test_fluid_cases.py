@@ -72,6 +72,8 @@ def test_cavity_case_writes_its_centreline_profiles_with_ghias_points(tmp_path):
     ("advection=quik", "parameter 'advection' = 'quik'; valid: quick, central, upwind"),
     ("precision=double", "parameter 'precision' = 'double'; valid: float32, float64"),
     ("cfl=5", "parameter 'cfl' must be at most 1, got 5"),
+    ("penalisation=timd", "parameter 'penalisation' = 'timd'; valid: stage, timed"),
+    ("band_time=-0.2", "parameter 'band_time' must be positive, got -0.2"),
 ])
 def test_bad_parameters_of_a_fluid_case_name_the_parameter(tmp_path, capsys, setting, message):
     assert main(["run", "cylinder-re100", "--quiet", "--out", str(tmp_path / "x"), "--set", setting]) == 2
@@ -115,6 +117,10 @@ def test_a_grid_study_from_the_command_line_is_plotted_against_the_published_ran
     assert again["parameters"]["res"] == 5 and again["parameters"]["t_end"] == 2
     assert [r["folder"] for r in json.loads((out / "sweep.json").read_text())["runs"]] == ["res=4", "res=5"]
     assert (out / "res=4" / "timeseries.csv").stat().st_mtime_ns == first  # the finished run is not run again
+    # a sweep record without its key and values is named as such
+    (out / "sweep.json").write_text(json.dumps({"case": "cylinder-re100", "folders": ["res=4"]}))
+    assert main(["plot", str(out)]) == 2
+    assert "names no swept key and values: it is not a sweep record" in capsys.readouterr().err
 
 
 def test_an_interrupted_validation_run_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch, capsys):
@@ -155,6 +161,8 @@ def test_an_interrupted_validation_run_resumes_to_the_uninterrupted_result(tmp_p
     assert main(["plot", str(out)]) == 2
     assert "continue it with finray resume" in capsys.readouterr().err
     monkeypatch.setattr(fluid_benchmarks._ProgressLine, "__call__", line)
+    assert main(["resume", str(out), "--periods", "2"]) == 2
+    assert "is a fluid validation run: --periods does not apply" in capsys.readouterr().err
     assert main(["resume", str(out)]) == 0
     assert "resuming cylinder-re100 at t = " in capsys.readouterr().err
     a, b = (np.loadtxt(d / "timeseries.csv", delimiter=",", skiprows=1) for d in (tmp_path / "a", out))
