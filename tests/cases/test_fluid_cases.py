@@ -125,8 +125,9 @@ def test_a_grid_study_from_the_command_line_is_plotted_against_the_published_ran
 
 def test_an_interrupted_validation_run_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch, capsys):
     """SIGTERM during the third chunk: the run stops at the chunk's end with a checkpoint
-    (exit status 128 + 15), the folder is refused to a new run and to finray plot with the way
-    to continue, and finray resume finishes it with the force history of an uninterrupted run,
+    (exit status 128 + 15), the folder is refused to a new run with the way to continue, its
+    time series so far equals the uninterrupted run's first rows and finray plot draws it, and
+    finray resume finishes it with the force history of an uninterrupted run,
     to the bit."""
     import functools
     import os
@@ -158,8 +159,16 @@ def test_an_interrupted_validation_run_resumes_to_the_uninterrupted_result(tmp_p
     assert (out / "checkpoint.npz").exists() and not (out / "summary.json").exists()
     assert main(["run", "cylinder-re100", "--out", str(out), *args]) == 2
     assert "holds an unfinished run of cylinder-re100" in capsys.readouterr().err
-    assert main(["plot", str(out)]) == 2
-    assert "continue it with finray resume" in capsys.readouterr().err
+    # the folder is readable up to the last checkpoint: the forces so far, drawn by finray plot
+    part = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
+    whole = np.loadtxt(tmp_path / "a" / "timeseries.csv", delimiter=",", skiprows=1)
+    chunks = fluid_benchmarks.restart_meta(out)["chunks"]
+    steps = sum(chunks)
+    assert len(chunks) == 3 and part.shape == (steps, whole.shape[1]) and np.array_equal(part, whole[:steps])
+    assert main(["plot", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["finished"] is False and "forces.png" in captured.err
+    assert (out / "forces.png").stat().st_size > 0 and not (out / "summary.json").exists()
     monkeypatch.setattr(fluid_benchmarks._ProgressLine, "__call__", line)
     assert main(["resume", str(out), "--periods", "2"]) == 2
     assert "is a fluid validation run: --periods does not apply" in capsys.readouterr().err

@@ -499,10 +499,11 @@ def report_run(out_dir: Path) -> dict:
             return _report_plain_sweep(Path(out_dir), rec)
         return case.sweep_reporter(Path(out_dir))
     folder = Path(out_dir)
-    if not (folder / runner.RUN_JSON).exists() and not (folder / "summary.json").exists() \
-            and unfinished_validation_run(folder) is not None:
-        raise CaseError(f"{folder} holds an interrupted fluid validation run, which writes its outputs when it "
-                        f"finishes: continue it with finray resume {folder}")
+    fluid = None if (folder / "summary.json").exists() else unfinished_validation_run(folder)
+    if fluid is not None:  # a running or interrupted fluid validation run: its forces so far
+        from finray.cases.fluid_benchmarks import report_unfinished
+
+        return report_unfinished(fluid[0].name, folder, fluid[1])
     if not (folder / runner.RUN_JSON).exists() and (folder / "summary.json").exists():
         case = _case_of_summary(folder)  # a run without a checkpoint (fluid validation): its summary
         if case is not None:

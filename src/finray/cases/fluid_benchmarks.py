@@ -210,6 +210,30 @@ def _plots(name: str, out: Path, data: dict) -> list[Path]:
     return [flow_plots.plot_force_history(out / "forces.png", table, title, bands, window_from=window)]
 
 
+def report_unfinished(name: str, out_dir: Path, meta: dict) -> dict:
+    """Plot the forces of a running or interrupted validation run (``finray plot DIR`` on a
+    folder with a checkpoint and no ``summary.json``) from the table its checkpoints write;
+    ``meta``: the checkpoint's metadata. Writes no summary: the run's numbers come when it ends."""
+    out = Path(out_dir)
+    path = out / "timeseries.csv"
+    if not path.exists():
+        raise CaseError(f"{out} holds an unfinished fluid validation run without a time series (this flow "
+                        f"writes its outputs when it finishes): continue it with finray resume {out}")
+    table = _read_csv(path)
+    t_end = (meta.get("params") or {}).get("t_end")
+    ranges = RANGES.get(name, {})
+    bands = {k: ranges[r] for k, r in (("cd", "cd_mean"), ("cl", "cl_amplitude")) if r in ranges}
+    res = (meta.get("params") or {}).get("res")
+    until = f" of {t_end:g}" if isinstance(t_end, (int, float)) else ""
+    title = (f"{name}{f', D/{res}' if res else ''}: unfinished, t = {float(table['t'][-1]):.4g}{until} "
+             f"(last checkpoint)")
+    from finray.io import flow_plots
+
+    plot = flow_plots.plot_force_history(out / "forces.png", table, title, bands)
+    head = {"finished": False, "t": float(table["t"][-1]), "steps": int(len(table["t"])), "t_end": t_end}
+    return {"headline": head, "plots": [plot.name], "written": [plot.name]}
+
+
 def report(name: str, out_dir: Path) -> dict:
     """Re-make the plots and the comparison of a validation run folder (``finray plot DIR``)."""
     out = Path(out_dir)
@@ -302,20 +326,24 @@ def load_restart(out: Path):
 
 class _Checkpoints:
     """``on_chunk`` of a validation run: a checkpoint every :data:`CHECKPOINT_SECONDS` and, when
-    a stop was asked for (Ctrl-C, SIGTERM), one at the end of the chunk, then :class:`_Stop`."""
+    a stop was asked for (Ctrl-C, SIGTERM), one at the end of the chunk, then :class:`_Stop`.
+    With each checkpoint the per-step table so far (``table``, written atomically), so that the
+    folder of a running or interrupted run can be plotted (:func:`report_unfinished`)."""
 
-    def __init__(self, out: Path, name: str, params: dict, flag):
-        self.out, self.name, self.params, self.flag = Path(out), name, params, flag
+    def __init__(self, out: Path, name: str, params: dict, flag, table: str | None = None):
+        self.out, self.name, self.params, self.flag, self.table = Path(out), name, params, flag, table
         self.last = time.perf_counter()
         self.saved = None  # (t, steps) of the last checkpoint
 
-    def __call__(self, restart) -> None:
+    def __call__(self, restart, series=None) -> None:
         from finray.fluid.validation import _steps
         from finray.runner import _Stop
 
         if self.flag.requested or time.perf_counter() - self.last >= CHECKPOINT_SECONDS:
             self.out.mkdir(parents=True, exist_ok=True)
             save_restart(self.out, self.name, self.params, restart)
+            if series is not None and self.table:
+                _write_table(self.out, self.table, series())
             self.last = time.perf_counter()
             self.saved = (restart.t, _steps(restart.history))
         if self.flag.requested:
@@ -342,7 +370,7 @@ def _runner(spec: _Flow):
                 print(f"finray: resuming {spec.name} at t = {start.t:.6g} "
                       f"({sum(meta['chunks'])} steps done) -> {out}", file=sys.stderr)
         flag = _StopFlag()
-        saver = _Checkpoints(out, spec.name, params, flag) if spec.restartable else None
+        saver = _Checkpoints(out, spec.name, params, flag, spec.table) if spec.restartable else None
         if saver is not None:
             restart["on_chunk"] = saver
         line = _ProgressLine(spec.name) if progress else None

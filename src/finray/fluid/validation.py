@@ -16,6 +16,7 @@ Reference data (sources):
 from __future__ import annotations
 
 import time
+from functools import partial
 from typing import Callable, NamedTuple
 
 import jax
@@ -139,7 +140,7 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
     momentum-exchange drag, lift and L_r / D.  ``progress(t, t_end, steps)`` is called after each
     chunk; ``series``: also the drag coefficients of every step (:func:`_force_series`).
     ``band_time``, ``pressure_guess``: the penalisation options of ``flow.StepConfig`` that make
-    this steady flow independent of ``dt`` (docs/fluid.md). ``on_chunk(Restart)`` is called after
+    this steady flow independent of ``dt`` (docs/fluid.md). ``on_chunk(Restart, series)`` is called after
     each chunk; ``start``, a :class:`Restart` of the same set-up, resumes the run from it.
     """
     res = res or (10 if quick else 20)
@@ -152,8 +153,9 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
     b = immersed.make_bodies(g, [chi], [g.zeros_velocity()], [xc])
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1))))
     config = flow.StepConfig(band_time=band_time, pressure_guess=pressure_guess)
+    series_of = partial(_drag_series, scale=0.5 * D)
     st, hist, wall, run = _simulate(st, g, flow.params(g, 1.0 / 40.0), t_end, progress, start, on_chunk,
-                                    cfl=0.3, chunk=chunk, bodies=b, config=config)
+                                    series_of, cfl=0.3, chunk=chunk, bodies=b, config=config)
     steps = _steps(hist)
     F = hist[-1].forces
     k = min(50, F.pressure.shape[0])
@@ -173,9 +175,8 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
            "steps": steps,
            "max_divergence": max(float(np.max(i.max_div)) for i in hist),
            "ns_per_cell_step": wall / max(run, 1) / g.ncells * 1e9}
-    if series:  # the flow is steady and symmetric: no lift to show
-        f = _force_series(hist, 0.5 * D)
-        out["series"] = {k: f[k] for k in ("t", "cd", "cd_viscous", "cd_momentum_exchange")}
+    if series:
+        out["series"] = series_of(hist)
     return out
 
 
@@ -259,16 +260,24 @@ class Restart(NamedTuple):
     t: float
 
 
-def _simulate(st, g: Grid, prm, t_end: float, progress, start: Restart | None, on_chunk: Callable | None, **kw):
+def _simulate(st, g: Grid, prm, t_end: float, progress, start: Restart | None, on_chunk: Callable | None,
+              series_of: Callable | None = None, **kw):
     """``flow.simulate`` to ``t_end`` from ``st`` or from ``start``, with the progress callback;
-    ``on_chunk(Restart)`` after each chunk. Returns ``(state, history, wall, steps)``: the wall
-    time and the number of steps of this call (not of the chunks it resumed from)."""
+    ``on_chunk(Restart, series)`` after each chunk, where ``series()`` gives the run's per-step
+    series so far (``series_of(history)``; ``series`` is None without ``series_of``). Returns
+    ``(state, history, wall, steps)``: the wall time and the number of steps of this call (not of
+    the chunks it resumed from)."""
     prior = [] if start is None else list(start.history)
     extra = {} if start is None else {"history": prior, "t_start": start.t}
-    hook = None if on_chunk is None else (lambda state, hist, t: on_chunk(Restart(state, list(hist), t)))
+
+    def hook(state, hist, t):
+        hist = list(hist)
+        on_chunk(Restart(state, hist, t), None if series_of is None else (lambda: series_of(hist)))
+
     t0 = time.perf_counter()
     st, hist = flow.simulate(st if start is None else start.state, g, prm, t_end=t_end,
-                             callback=_chunk_progress(progress, t_end, _steps(prior)), on_chunk=hook, **extra, **kw)
+                             callback=_chunk_progress(progress, t_end, _steps(prior)),
+                             on_chunk=None if on_chunk is None else hook, **extra, **kw)
     return st, hist, time.perf_counter() - t0, _steps(hist) - _steps(prior)
 
 
@@ -311,6 +320,12 @@ def _force_series(hist, scale: float) -> dict:
             "cl_momentum_exchange": part(lambda f: f.penalty, 1)}
 
 
+def _drag_series(hist, scale: float) -> dict:
+    """The drag columns of :func:`_force_series` (a steady, symmetric flow: no lift to show)."""
+    f = _force_series(hist, scale)
+    return {k: f[k] for k in ("t", "cd", "cd_viscous", "cd_momentum_exchange")}
+
+
 def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0, ly: float = 16.0,
                    t_end: float | None = None, dtype=jnp.float32, mask_shift: float = 0.0,
                    upstream: float = 12.0, advection: str = "central", cfl: float = 0.3, progress=None,
@@ -332,7 +347,7 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
     ``progress(t, t_end, steps)`` is called after each chunk; ``series``: also the force
     coefficients of every step (:func:`_force_series`). ``band_time``, ``pressure_guess``: the
     penalisation options of ``flow.StepConfig`` that make a steady flow independent of ``dt``.
-    ``on_chunk(Restart)`` is called after each chunk; ``start``, a :class:`Restart` of the same
+    ``on_chunk(Restart, series)`` is called after each chunk; ``start``, a :class:`Restart` of the same
     set-up, resumes the run from it.
     """
     res = res or (8 if quick else 20)
@@ -349,7 +364,8 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), bump))
     config = flow.StepConfig(advection=advection, band_time=band_time, pressure_guess=pressure_guess)
     st, hist, wall, run = _simulate(st, g, flow.params(g, 1.0 / 100.0), t_end, progress, start, on_chunk,
-                                    cfl=cfl, chunk=chunk, bodies=b, config=config)
+                                    partial(_force_series, scale=0.5 * D), cfl=cfl, chunk=chunk, bodies=b,
+                                    config=config)
     f = _force_series(hist, 0.5 * D)
     t, fy, fpen_y = f["t"], f["cl"], f["cl_momentum_exchange"]
     m = t > t_end * 2.0 / 3.0
@@ -408,12 +424,13 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1)),
                                 jnp.zeros(g.face_shape(2))))
     config = flow.StepConfig(advection=advection, band_time=band_time, pressure_guess=pressure_guess)
+    area = np.pi * D ** 2 / 4 / copies
+    series_of = partial(_drag_series, scale=0.5 * area)  # cd only: a quarter's y force is not a lift
     st, hist, wall, run = _simulate(st, g, flow.params(g, 1.0 / 100.0), t_end, progress, start, on_chunk,
-                                    cfl=0.3, chunk=chunk, bodies=b, symmetry=symmetry, config=config)
+                                    series_of, cfl=0.3, chunk=chunk, bodies=b, symmetry=symmetry, config=config)
     steps = _steps(hist)
     F = hist[-1].forces
     k = min(50, F.pressure.shape[0])
-    area = np.pi * D ** 2 / 4 / copies
     cd = float(np.mean(np.asarray(F.pressure + F.viscous)[-k:, 0, 0])) / (0.5 * area)
     cdp = float(np.mean(np.asarray(F.pressure)[-k:, 0, 0])) / (0.5 * area)
     cdx = float(np.mean(np.asarray(F.penalty)[-k:, 0, 0])) / (0.5 * area)
@@ -427,6 +444,5 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
            "cells": g.ncells, "steps": steps, "max_divergence": max(float(np.max(i.max_div)) for i in hist),
            "ns_per_cell_step": wall / max(run, 1) / g.ncells * 1e9}
     if series:
-        f = _force_series(hist, 0.5 * area)  # cl: a quarter's y force is not a lift
-        out["series"] = {k: f[k] for k in ("t", "cd", "cd_viscous", "cd_momentum_exchange")}
+        out["series"] = series_of(hist)
     return out
