@@ -33,7 +33,10 @@ def _table(path):
 
 def test_cylinder_re100_case_takes_its_grid_from_the_command_line_and_plots_its_forces(tmp_path, capsys):
     """A tiny grid (D/4, 8 D x 6 D, t = 3): the run folder holds the force history of every step,
-    its plot and a comparison whose verdicts follow from the values and the published ranges."""
+    its plot, the final flow (flow.vti, vorticity.png) and a comparison whose verdicts follow
+    from the values and the published ranges."""
+    from finray.io.vtk import read_vti
+
     out = tmp_path / "cyl"
     args = ["run", "cylinder-re100", "--out", str(out), "--set", "res=4", "--set", "t_end=3", "--set", "lx=8",
             "--set", "ly=6", "--set", "upstream=3"]
@@ -44,7 +47,12 @@ def test_cylinder_re100_case_takes_its_grid_from_the_command_line_and_plots_its_
     names, rows = _table(out / "timeseries.csv")
     assert names == ["t", "cd", "cd_viscous", "cl", "cd_momentum_exchange", "cl_momentum_exchange"]
     assert len(rows) == data["headline"]["steps"] and rows[-1][0] == pytest.approx(3.0, rel=1e-6)
-    assert (out / "forces.png").stat().st_size > 0 and data["plots"] == ["forces.png"]
+    assert (out / "forces.png").stat().st_size > 0 and data["plots"] == ["forces.png", "vorticity.png"]
+    img = read_vti(out / "flow.vti")
+    assert img.shape == (32, 24) and img.spacing == 0.25 and img.time == pytest.approx(3.0, rel=1e-6)
+    assert img.arrays["velocity"].shape == (32, 24, 3) and img.arrays["vorticity"].shape == (32, 24)
+    assert img.arrays["solid"][11, 11] > 0.99 and img.arrays["solid"][0, 0] == 0.0  # the cylinder at (3, 3)
+    assert img.arrays["velocity"][0, 3, 0] == pytest.approx(1.0, abs=0.05)  # the inflow
     verdicts = {r["key"]: r["verdict"] for r in data["comparison"]}
     assert set(verdicts) == set(RANGES["cylinder-re100"])
     v, (lo, hi) = data["headline"]["cd_mean"], RANGES["cylinder-re100"]["cd_mean"]
@@ -54,6 +62,24 @@ def test_cylinder_re100_case_takes_its_grid_from_the_command_line_and_plots_its_
     (out / "forces.png").unlink()
     assert main(["plot", str(out)]) == 0
     assert (out / "forces.png").exists()
+
+
+def test_sphere_case_computed_on_a_quarter_shows_the_whole_wake(tmp_path):
+    """The sphere's quarter domain (D/4, 4 D x 3 D x 3 D, t = 0.5): flow.vti holds the computed
+    quarter, vorticity.png the mid-plane of the whole domain; the drag series has no lift."""
+    from finray.io.vtk import read_vti
+
+    out = tmp_path / "sph"
+    assert main(["run", "sphere-re100", "--quiet", "--out", str(out), "--set", "res=4", "--set", "t_end=0.5",
+                 "--set", "lx=4", "--set", "lyz=3", "--set", "upstream=1.5"]) == 0
+    data = json.loads((out / "summary.json").read_text())
+    assert data["headline"]["quarter"] is True and data["plots"] == ["forces.png", "vorticity.png"]
+    names, _ = _table(out / "timeseries.csv")
+    assert names == ["t", "cd", "cd_viscous", "cd_momentum_exchange"]
+    img = read_vti(out / "flow.vti")
+    assert img.shape == (16, 6, 6) and img.arrays["vorticity"].shape == (16, 6, 6, 3)
+    assert img.arrays["solid"][5, 0, 0] > 0.99  # the centre (1.5, 0, 0) lies on the cut faces
+    assert (out / "vorticity.png").stat().st_size > 0
 
 
 def test_cavity_case_writes_its_centreline_profiles_with_ghias_points(tmp_path):
@@ -104,7 +130,7 @@ def test_a_grid_study_from_the_command_line_is_plotted_against_the_published_ran
     assert rec["folders"] == ["res=4", "res=5"] and rec["quick"] is False
     assert main(["plot", str(out)]) == 0
     err = capsys.readouterr().err
-    assert "sweep.png, res=4/forces.png, res=5/forces.png" in err
+    assert "sweep.png, res=4/forces.png, res=4/vorticity.png, res=5/forces.png" in err
     assert (out / "sweep.png").stat().st_size > 0
     first = (out / "res=4" / "timeseries.csv").stat().st_mtime_ns
     for p in (out / "res=5").iterdir():

@@ -207,7 +207,25 @@ def _plots(name: str, out: Path, data: dict) -> list[Path]:
     res = head.get("res")
     window = 2.0 / 3.0 * float(table["t"][-1]) if name == "cylinder-re100" else None
     title = f"{name}{f', D/{res}' if res else ''}: " + ", ".join(parts)
-    return [flow_plots.plot_force_history(out / "forces.png", table, title, bands, window_from=window)]
+    plots = [flow_plots.plot_force_history(out / "forces.png", table, title, bands, window_from=window)]
+    if (out / FIELD).exists():
+        plots.append(_plot_field(name, out, head))
+    return plots
+
+
+def _plot_field(name: str, out: Path, head: dict) -> Path:
+    """``vorticity.png``: the flow at the end of the run (:data:`FIELD`), in D/U units; a sphere
+    computed on a quarter of the domain is shown whole, in its mid-plane z = z_c."""
+    from finray.io.plots import plot_vorticity
+    from finray.io.vtk import read_vti, unfold_mirrors
+
+    img = read_vti(out / FIELD)
+    if head.get("quarter"):
+        img = unfold_mirrors(img, ("y-", "z-"))
+    where = " in the plane z = z_c" if len(img.shape) == 3 else ""
+    t = "" if img.time is None else f" at t U/D = {img.time:.4g}"
+    return plot_vorticity(out / "vorticity.png", img, f"{name}: vorticity{where}{t}", vmax=5.0, n_levels=40,
+                          length_unit="D")
 
 
 def report_unfinished(name: str, out_dir: Path, meta: dict) -> dict:
@@ -263,6 +281,9 @@ class _Flow:
 #: the checkpoint of an unfinished validation run (the coupled runs' file name; its metadata says
 #: ``kind = "fluid validation"``); removed when the run finishes
 CHECKPOINT = "checkpoint.npz"
+#: the flow at the end of a cylinder or sphere run (VTK image data: velocity, pressure,
+#: vorticity, solid), which ParaView opens and ``vorticity.png`` is drawn from
+FIELD = "flow.vti"
 #: wall seconds between two checkpoints of a validation run (one is also written on Ctrl-C/SIGTERM)
 CHECKPOINT_SECONDS = 30.0
 _KIND = "fluid validation"
@@ -390,11 +411,17 @@ def _runner(spec: _Flow):
             if line is not None:
                 line.close()
         series = result.pop("series", None)
+        field = result.pop("field", None)
         data = summary(spec.name, params, result, time.perf_counter() - t0)
         data["reference"] = REFERENCES.get(spec.name, {})
         out.mkdir(parents=True, exist_ok=True)
         if series is not None and spec.table:
             _write_table(out, spec.table, series)
+        if field is not None:
+            from finray.io.vtk import write_vti
+
+            write_vti(out / FIELD, field["origin"], field["spacing"], field["shape"], field["arrays"],
+                      time=field["time"])
         write_summary(out, data)
         (out / CHECKPOINT).unlink(missing_ok=True)  # finished: nothing to resume
         data = report(spec.name, out)

@@ -23,8 +23,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from finray.fluid import flow, immersed, poisson
-from finray.fluid.grid import FluidError, Grid, inflow, noslip
+from finray.fluid import diagnostics, flow, immersed, poisson
+from finray.fluid.grid import FluidError, Grid, cell_average, inflow, noslip
 
 TWO_PI = 2 * np.pi
 
@@ -138,7 +138,8 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
     Inflow on x-, convective outflow on x+, slip walls on y+- (blockage D/ly); cylinder at
     (0.3 lx, ly/2).  Returns the surface-stress drag split in pressure and viscous parts, the
     momentum-exchange drag, lift and L_r / D.  ``progress(t, t_end, steps)`` is called after each
-    chunk; ``series``: also the drag coefficients of every step (:func:`_force_series`).
+    chunk; ``series``: also the drag coefficients of every step (:func:`_force_series`) and the final
+    flow (``"field"``, :func:`final_field`).
     ``band_time``, ``pressure_guess``: the penalisation options of ``flow.StepConfig`` that make
     this steady flow independent of ``dt`` (docs/fluid.md). ``on_chunk(Restart, series)`` is called after
     each chunk; ``start``, a :class:`Restart` of the same set-up, resumes the run from it.
@@ -177,6 +178,7 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
            "ns_per_cell_step": wall / max(run, 1) / g.ncells * 1e9}
     if series:
         out["series"] = series_of(hist)
+        out["field"] = final_field(st, g, chi)
     return out
 
 
@@ -320,6 +322,20 @@ def _force_series(hist, scale: float) -> dict:
             "cl_momentum_exchange": part(lambda f: f.penalty, 1)}
 
 
+def final_field(st: flow.FlowState, g: Grid, chi) -> dict:
+    """The flow at the end of a run as cell arrays (for a VTK snapshot and a vorticity picture):
+    ``velocity`` (cell averages; three components in 2D too, the third zero), ``pressure``,
+    ``vorticity`` (one component in 2D, three in 3D) and ``solid`` (the body mask), with the
+    grid's ``origin``, ``spacing``, ``shape`` and the time."""
+    d = g.ndim
+    uc = [cell_average(st.u[a], a, g) for a in range(d)] + ([jnp.zeros_like(st.p)] if d == 2 else [])
+    w = diagnostics.vorticity(st.u, g)
+    arrays = {"velocity": jnp.stack(uc, axis=-1), "pressure": st.p,
+              "vorticity": w if d == 2 else jnp.moveaxis(w, 0, -1), "solid": chi}
+    return {"origin": g.origin, "spacing": g.h, "shape": g.shape, "time": float(st.t),
+            "arrays": {k: np.asarray(v) for k, v in arrays.items()}}
+
+
 def _drag_series(hist, scale: float) -> dict:
     """The drag columns of :func:`_force_series` (a steady, symmetric flow: no lift to show)."""
     f = _force_series(hist, scale)
@@ -345,7 +361,8 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
     ahead the lift is 5% higher, and the limited QUICK, the solver's default for under-resolved
     flows, thickens the boundary layer at these grids (viscous drag 0.30 against 0.36 at D/16).
     ``progress(t, t_end, steps)`` is called after each chunk; ``series``: also the force
-    coefficients of every step (:func:`_force_series`). ``band_time``, ``pressure_guess``: the
+    coefficients of every step (:func:`_force_series`) and the final flow (``"field"``,
+    :func:`final_field`). ``band_time``, ``pressure_guess``: the
     penalisation options of ``flow.StepConfig`` that make a steady flow independent of ``dt``.
     ``on_chunk(Restart, series)`` is called after each chunk; ``start``, a :class:`Restart` of the same
     set-up, resumes the run from it.
@@ -385,6 +402,7 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
            "ns_per_cell_step": wall / max(run, 1) / g.ncells * 1e9}
     if series:
         out["series"] = f
+        out["field"] = final_field(st, g, b.chi[0])
     return out
 
 
@@ -408,7 +426,8 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
     as for :func:`cylinder_re100`: with the limited QUICK the drag at D/20 is 1.064 instead of
     1.100, most of the difference in the viscous part (docs/fluid.md, "Sphere: grid and domain").
     ``progress(t, t_end, steps)`` is called after each chunk; ``series``: also the force
-    coefficients of every step (:func:`_force_series`, on the whole sphere's frontal area).
+    coefficients of every step (:func:`_force_series`, on the whole sphere's frontal area) and
+    the final flow of the computed box (``"field"``, :func:`final_field`).
     ``band_time``, ``pressure_guess``: the penalisation options of ``flow.StepConfig``;
     ``start``, ``on_chunk``: resume from and report a :class:`Restart` (:func:`cylinder_re100`).
     """
@@ -445,4 +464,5 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
            "ns_per_cell_step": wall / max(run, 1) / g.ncells * 1e9}
     if series:
         out["series"] = series_of(hist)
+        out["field"] = final_field(st, g, b.chi[0])
     return out
