@@ -94,6 +94,8 @@ def test_cavity_case_writes_its_centreline_profiles_with_ghias_points(tmp_path):
 
 @pytest.mark.parametrize("setting, message", [
     ("res=0", "parameter 'res' must be a whole number >= 1, got 0"),
+    ("res=3", "parameter 'res' must be at least 4 (cells per diameter: a coarser grid cannot represent the body), "
+              "got 3"),
     ("t_end=-1", "parameter 't_end' must be positive, got -1"),
     ("advection=quik", "parameter 'advection' = 'quik'; valid: quick, central, upwind"),
     ("precision=double", "parameter 'precision' = 'double'; valid: float32, float64"),

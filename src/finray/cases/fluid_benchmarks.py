@@ -103,15 +103,23 @@ def _describe(row: dict, source: str = "published") -> str:
 
 # --------------------------------------------------------------------------- checks and progress
 
-def _check(name: str, positive=(), whole=(), choices=None, at_most=None) -> Callable[[dict], None]:
+#: the coarsest body grid of the cylinder and sphere cases: 4 cells per diameter (a mask whose
+#: smoothed edge, about two cells wide, leaves a solid core; the smallest grid the tests run)
+MIN_CELLS_PER_DIAMETER = 4
+
+
+def _check(name: str, positive=(), whole=(), choices=None, at_most=None, at_least=None) -> Callable[[dict], None]:
     """A case's parameter check: ``positive`` finite numbers, ``whole`` numbers >= 1, ``choices``
-    ``{key: allowed values}``, ``at_most`` ``{key: largest value}``; the message names the
-    parameter, its value and what it must be."""
+    ``{key: allowed values}``, ``at_most`` ``{key: largest value}``, ``at_least`` ``{key:
+    (smallest value, why)}``; the message names the parameter, its value and what it must be."""
     def validate(params: dict) -> None:
         for k in whole:
             v = params[k]
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise CaseError(f"case {name!r}: parameter {k!r} must be a whole number >= 1, got {v!r}")
+        for k, (low, why) in (at_least or {}).items():
+            if params[k] < low:
+                raise CaseError(f"case {name!r}: parameter {k!r} must be at least {low:g} ({why}), got {params[k]!r}")
         check_positive(params, name, *positive)
         for k, top in (at_most or {}).items():
             if params[k] > top:
@@ -472,6 +480,7 @@ def _flows() -> list[_Flow]:
              "cfl": 0.3, "precision": "float32", **pen}
     sphere = {"res": 10, "t_end": 25.0, "lx": 10.0, "lyz": 6.0, "upstream": 3.0, "advection": "central",
               "quarter": True, "precision": "float32", **pen}
+    _resolved = {"res": (MIN_CELLS_PER_DIAMETER, "cells per diameter: a coarser grid cannot represent the body")}
     return [
         _Flow("taylor-green-2d", "2D Taylor-Green vortex: order of accuracy in space and time, divergence",
               {"quick": False}, {"quick": True}, tg(V.taylor_green_2d), table=None, restartable=False),
@@ -489,7 +498,8 @@ def _flows() -> list[_Flow]:
                                                        dtype=_dtype(p), progress=progress, series=True,
                                                        **_penalty(p), **r),
               validate=_check("cylinder-re40", positive=("t_end", "lx", "ly", "band_time"), whole=("res",),
-                              choices={"precision": PRECISIONS, "penalisation": PENALISATIONS})),
+                              choices={"precision": PRECISIONS, "penalisation": PENALISATIONS},
+                              at_least=_resolved)),
         _Flow("cylinder-re100", "fixed circular cylinder at Re = 100: Strouhal number, drag, lift", re100,
               {"res": 8, "t_end": 60.0},
               lambda p, progress, **r: V.cylinder_re100(res=p["res"], t_end=p["t_end"], lx=p["lx"], ly=p["ly"],
@@ -499,7 +509,7 @@ def _flows() -> list[_Flow]:
               validate=_check("cylinder-re100", positive=("t_end", "lx", "ly", "upstream", "cfl", "band_time"),
                               whole=("res",),
                               choices={"precision": PRECISIONS, "advection": SCHEMES, "penalisation": PENALISATIONS},
-                              at_most={"cfl": CFL_MAX})),
+                              at_most={"cfl": CFL_MAX}, at_least=_resolved)),
         _Flow("sphere-re100", "fixed sphere at Re = 100 (3D): drag against the Clift-Grace-Weber correlation "
               "(computed in a quarter of the domain, two symmetry planes)", sphere, {"res": 6, "t_end": 15.0},
               lambda p, progress, **r: V.sphere_re100(res=p["res"], t_end=p["t_end"], lx=p["lx"], lyz=p["lyz"],
@@ -508,7 +518,8 @@ def _flows() -> list[_Flow]:
                                                       series=True, **_penalty(p), **r),
               validate=_check("sphere-re100", positive=("t_end", "lx", "lyz", "upstream", "band_time"),
                               whole=("res",),
-                              choices={"precision": PRECISIONS, "advection": SCHEMES, "penalisation": PENALISATIONS})),
+                              choices={"precision": PRECISIONS, "advection": SCHEMES, "penalisation": PENALISATIONS},
+                              at_least=_resolved)),
     ]
 
 
