@@ -5,6 +5,7 @@ import csv
 import json
 import math
 
+import numpy as np
 import pytest
 
 from finray.cases.fluid_benchmarks import RANGES, compare
@@ -65,8 +66,9 @@ def test_cylinder_re100_case_takes_its_grid_from_the_command_line_and_plots_its_
 
 
 def test_sphere_case_computed_on_a_quarter_shows_the_whole_wake(tmp_path):
-    """The sphere's quarter domain (D/4, 4 D x 3 D x 3 D, t = 0.5): flow.vti holds the computed
-    quarter, vorticity.png the mid-plane of the whole domain; the drag series has no lift."""
+    """The sphere's quarter domain (D/4, 4 D x 3 D x 3 D, t = 0.5): flow.vti holds the whole
+    domain (the quarter and its mirror images), vorticity.png its mid-plane; the drag series has
+    no lift."""
     from finray.io.vtk import read_vti
 
     out = tmp_path / "sph"
@@ -77,9 +79,62 @@ def test_sphere_case_computed_on_a_quarter_shows_the_whole_wake(tmp_path):
     names, _ = _table(out / "timeseries.csv")
     assert names == ["t", "cd", "cd_viscous", "cd_momentum_exchange"]
     img = read_vti(out / "flow.vti")
-    assert img.shape == (16, 6, 6) and img.arrays["vorticity"].shape == (16, 6, 6, 3)
-    assert img.arrays["solid"][5, 0, 0] > 0.99  # the centre (1.5, 0, 0) lies on the cut faces
+    assert img.shape == (16, 12, 12) and img.arrays["vorticity"].shape == (16, 12, 12, 3)
+    solid, u = img.arrays["solid"], img.arrays["velocity"]
+    assert solid[5, 5, 5] > 0.99 and solid[5, 0, 0] == 0.0  # the centre (1.5, 0, 0): the middle of y and z
+    assert np.array_equal(solid, solid[:, ::-1, :]) and np.array_equal(u[..., 1], -u[:, ::-1, :, 1])  # mirrored
     assert (out / "vorticity.png").stat().st_size > 0
+
+
+def test_snapshots_of_a_validation_run_survive_an_interruption_and_make_an_animation(tmp_path, monkeypatch,
+                                                                                     capsys):
+    """``--snapshots 4`` of the cylinder (D/4, t = 3): four snapshots in fields.pvd, each at the
+    first chunk end at or after its time (t_end i / 4), the last at t_end; a run stopped by
+    SIGTERM in its third chunk and resumed lists the same snapshots with the same fields, bit for
+    bit, as an uninterrupted one; finray animate makes the GIF; the cavity refuses snapshots."""
+    import os
+    import signal
+
+    from finray.cases import fluid_benchmarks
+    from finray.io.vtk import read_pvd, read_vti
+
+    monkeypatch.setattr(fluid_benchmarks, "CHECKPOINT_SECONDS", 0.0)
+    args = ["--quiet", "--snapshots", "4", "--set", "res=4", "--set", "t_end=3", "--set", "lx=8", "--set", "ly=6",
+            "--set", "upstream=3"]
+    a = tmp_path / "a"
+    assert main(["run", "cylinder-re100", "--out", str(a), *args]) == 0
+    whole = read_pvd(a / "fields.pvd")
+    times = [t for t, _ in whole]
+    t = np.loadtxt(a / "timeseries.csv", delimiter=",", skiprows=1, usecols=0, ndmin=1)
+    chunk = fluid_benchmarks.snapshot_chunk({"res": 4, "t_end": 3.0, "cfl": 0.3}, 4)
+    assert len(times) == 4 and times[-1] == pytest.approx(3.0, rel=1e-9)
+    for i, ts in enumerate(times[:-1], start=1):  # late by less than one chunk of steps
+        k = int(np.searchsorted(t, 0.75 * i * (1 - 1e-9)))
+        assert t[k] <= ts + 1e-9 and ts <= t[min(k + chunk, len(t) - 1)] + 1e-9
+    calls = [0]
+    line = fluid_benchmarks._Outputs.__call__
+
+    def stop_in_third_chunk(self, restart, outputs=None):
+        calls[0] += 1
+        if calls[0] == 3:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return line(self, restart, outputs)
+
+    monkeypatch.setattr(fluid_benchmarks._Outputs, "__call__", stop_in_third_chunk)
+    b = tmp_path / "b"
+    assert main(["run", "cylinder-re100", "--out", str(b), *args]) == 128 + signal.SIGTERM
+    (b / "fields" / "t_0004.vti").write_text("written after the checkpoint")  # must not survive the resume
+    monkeypatch.setattr(fluid_benchmarks._Outputs, "__call__", line)
+    assert main(["resume", str(b)]) == 0
+    resumed = read_pvd(b / "fields.pvd")
+    assert [t for t, _ in resumed] == times
+    for (_, pa), (_, pb) in zip(whole, resumed):
+        ia, ib = read_vti(pa), read_vti(pb)
+        assert all(np.array_equal(ia.arrays[k], ib.arrays[k]) for k in ia.arrays)
+    assert main(["animate", str(b)]) == 0 and (b / "vorticity.gif").stat().st_size > 0
+    capsys.readouterr()
+    assert main(["run", "cavity-re100", "--quiet", "--out", str(tmp_path / "c"), "--snapshots", "3"]) == 2
+    assert "--snapshots does not apply (this flow writes no fields)" in capsys.readouterr().err
 
 
 def test_cavity_case_writes_its_centreline_profiles_with_ghias_points(tmp_path):

@@ -62,10 +62,11 @@ class Case:
         params = resolve_params(self, quick, overrides or {})
         if self.validate is not None:
             self.validate(params)
-        if self.builder is None:
-            if run_options:
-                raise CaseError(f"case {self.name!r} is not a coupled run: {', '.join(run_options)} do not apply")
-            return self.runner(Path(out_dir), params, progress=progress)
+        if self.builder is None:  # a fluid validation flow: of the run options, only snapshots
+            other = [k for k in run_options if k != "snapshots"]
+            if other:
+                raise CaseError(f"case {self.name!r} is not a coupled run: {', '.join(other)} do not apply")
+            return self.runner(Path(out_dir), params, progress=progress, **run_options)
         from finray import runner
 
         meta = {"case": self.name, "quick": bool(quick), "overrides": dict(overrides or {}), "params": params}

@@ -222,14 +222,12 @@ def _plots(name: str, out: Path, data: dict) -> list[Path]:
 
 
 def _plot_field(name: str, out: Path, head: dict) -> Path:
-    """``vorticity.png``: the flow at the end of the run (:data:`FIELD`), in D/U units; a sphere
-    computed on a quarter of the domain is shown whole, in its mid-plane z = z_c."""
+    """``vorticity.png``: the flow at the end of the run (:data:`FIELD`, the whole domain), in D/U
+    units; in 3D the mid-plane z = z_c."""
     from finray.io.plots import plot_vorticity
-    from finray.io.vtk import read_vti, unfold_mirrors
+    from finray.io.vtk import read_vti
 
     img = read_vti(out / FIELD)
-    if head.get("quarter"):
-        img = unfold_mirrors(img, ("y-", "z-"))
     where = " in the plane z = z_c" if len(img.shape) == 3 else ""
     t = "" if img.time is None else f" at t U/D = {img.time:.4g}"
     return plot_vorticity(out / "vorticity.png", img, f"{name}: vorticity{where}{t}", vmax=5.0, n_levels=40,
@@ -282,6 +280,7 @@ class _Flow:
     table: str | None = "timeseries.csv"
     validate: Callable | None = None
     restartable: bool = True  # takes start= and on_chunk= (validation.Restart); Taylor-Green does not
+    fields: bool = False  # gives its flow (validation.final_field): flow.vti, vorticity.png, snapshots
 
 
 # --------------------------------------------------------------------------- checkpoints
@@ -289,8 +288,8 @@ class _Flow:
 #: the checkpoint of an unfinished validation run (the coupled runs' file name; its metadata says
 #: ``kind = "fluid validation"``); removed when the run finishes
 CHECKPOINT = "checkpoint.npz"
-#: the flow at the end of a cylinder or sphere run (VTK image data: velocity, pressure,
-#: vorticity, solid), which ParaView opens and ``vorticity.png`` is drawn from
+#: the flow at the end of a cylinder or sphere run (VTK image data of the whole domain: velocity,
+#: pressure, vorticity, solid), which ParaView opens and ``vorticity.png`` is drawn from
 FIELD = "flow.vti"
 #: wall seconds between two checkpoints of a validation run (one is also written on Ctrl-C/SIGTERM)
 CHECKPOINT_SECONDS = 30.0
@@ -307,9 +306,10 @@ def _history_template(ndim: int, forces: bool):
     return state, flow.StepInfo(z, z, z, immersed.Forces(*(z,) * 6) if forces else None)
 
 
-def save_restart(out: Path, name: str, params: dict, restart) -> None:
+def save_restart(out: Path, name: str, params: dict, restart, extra: dict | None = None) -> None:
     """Write a validation run's :class:`~finray.fluid.validation.Restart` atomically, with the case
-    and its parameters, so that ``finray resume`` can continue it."""
+    and its parameters (and ``extra`` metadata: the snapshots so far), so that ``finray resume``
+    can continue it."""
     import jax
 
     from finray.io.checkpoint import save_checkpoint
@@ -318,7 +318,7 @@ def save_restart(out: Path, name: str, params: dict, restart) -> None:
     cat = jax.tree_util.tree_map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *hist)
     meta = {"kind": _KIND, "case": name, "params": params, "t": float(restart.t),
             "chunks": [len(i.t) for i in hist], "ndim": len(restart.state.u),
-            "forces": hist[0].forces is not None}
+            "forces": hist[0].forces is not None, **(extra or {})}
     save_checkpoint(Path(out) / CHECKPOINT, (restart.state, cat), meta)
 
 
@@ -353,24 +353,104 @@ def load_restart(out: Path):
     return Restart(state, hist, float(meta["t"])), meta
 
 
-class _Checkpoints:
-    """``on_chunk`` of a validation run: a checkpoint every :data:`CHECKPOINT_SECONDS` and, when
-    a stop was asked for (Ctrl-C, SIGTERM), one at the end of the chunk, then :class:`_Stop`.
-    With each checkpoint the per-step table so far (``table``, written atomically), so that the
-    folder of a running or interrupted run can be plotted (:func:`report_unfinished`)."""
+#: the folder of a validation run's field snapshots (``t_NNNN.vti``) and their time series
+#: (ParaView; ``finray animate DIR``): the coupled runs' names
+SNAPSHOTS, PVD = "fields", "fields.pvd"
+#: the speed, in U, a chunk length is estimated with when snapshots shorten the chunks
+_U_EST = 1.5
 
-    def __init__(self, out: Path, name: str, params: dict, flag, table: str | None = None):
+
+def _image(field: dict, params: dict):
+    """A :func:`~finray.fluid.validation.final_field` as VTK image data of the whole domain (a
+    sphere computed on a quarter unfolded about its two cut faces)."""
+    from finray.io.vtk import ImageData, unfold_mirrors
+
+    img = ImageData(tuple(field["origin"]), float(field["spacing"]), tuple(field["shape"]), field["arrays"],
+                    field["time"])
+    return unfold_mirrors(img, ("y-", "z-")) if params.get("quarter") else img
+
+
+def _write_image(path: Path, img) -> None:
+    from finray.io.vtk import write_vti
+
+    write_vti(path, img.origin, img.spacing, img.shape, img.arrays, time=img.time)
+
+
+def _remove_snapshots(out: Path) -> None:
+    """A fresh run's folder: no snapshots of an earlier run left listed or lying about."""
+    (Path(out) / PVD).unlink(missing_ok=True)
+    folder = Path(out) / SNAPSHOTS
+    if folder.is_dir():
+        for f in folder.glob("t_*.vti"):
+            f.unlink()
+
+
+def snapshot_chunk(params: dict, snapshots: int, cfl: float = 0.3) -> int | None:
+    """The chunk length (steps) that puts about four chunk ends into each of ``snapshots`` equal
+    intervals of ``t_end`` (a snapshot is written at the first chunk end at or after its time),
+    estimated from the CFL step ``cfl h / 1.5 U``; None without snapshots."""
+    if not snapshots:
+        return None
+    dt = params.get("cfl", cfl) / params["res"] / _U_EST
+    return int(min(400, max(10, params["t_end"] / snapshots / dt / 4)))
+
+
+class _Outputs:
+    """``on_chunk`` of a validation run. After each chunk: a field snapshot when one is due
+    (``snapshots`` evenly spaced times up to ``t_end``, each at the first chunk end at or after
+    it); a checkpoint every :data:`CHECKPOINT_SECONDS` and, when a stop was asked for (Ctrl-C,
+    SIGTERM), one at the end of the chunk, then :class:`_Stop`. With each checkpoint the
+    per-step table so far (``table``, written atomically), so that the folder of a running or
+    interrupted run can be plotted (:func:`report_unfinished`)."""
+
+    def __init__(self, out: Path, name: str, params: dict, flag, table: str | None = None, snapshots: int = 0,
+                 written: list | None = None, chunk: int | None = None):
         self.out, self.name, self.params, self.flag, self.table = Path(out), name, params, flag, table
+        self.snapshots, self.written, self.chunk = int(snapshots), list(written or []), chunk
         self.last = time.perf_counter()
         self.saved = None  # (t, steps) of the last checkpoint
 
-    def __call__(self, restart, series=None) -> None:
+    def _snapshot(self, t: float, field) -> None:
+        t_end, n = self.params["t_end"], self.snapshots
+        i = (self.written[-1]["index"] if self.written else 0) + 1  # the next due time: t_end i / n
+        if field is None or i > n or t < t_end * i / n * (1 - 1e-9):
+            return
+        while i < n and t >= t_end * (i + 1) / n * (1 - 1e-9):  # a chunk end past several: one snapshot
+            i += 1
+        rel = f"{SNAPSHOTS}/t_{len(self.written) + 1:04d}.vti"
+        (self.out / SNAPSHOTS).mkdir(parents=True, exist_ok=True)
+        _write_image(self.out / rel, _image(field(), self.params))
+        self.written.append({"t": t, "file": rel, "index": i})
+        self._write_pvd()
+
+    def _write_pvd(self) -> None:
+        from finray.io.vtk import write_pvd
+
+        write_pvd(self.out / PVD, [(e["t"], e["file"]) for e in self.written])
+
+    def prune(self) -> None:
+        """Remove the snapshots written after the checkpoint a run resumes from."""
+        keep = {e["file"] for e in self.written}
+        folder = self.out / SNAPSHOTS
+        if folder.is_dir():
+            for f in folder.glob("t_*.vti"):
+                if f"{SNAPSHOTS}/{f.name}" not in keep:
+                    f.unlink()
+        if self.written or (self.out / PVD).exists():
+            self._write_pvd()
+
+    def __call__(self, restart, outputs=None) -> None:
         from finray.fluid.validation import _steps
         from finray.runner import _Stop
 
+        series = None if outputs is None else outputs.series
+        if self.snapshots:
+            self.out.mkdir(parents=True, exist_ok=True)
+            self._snapshot(float(restart.t), None if outputs is None else outputs.field)
         if self.flag.requested or time.perf_counter() - self.last >= CHECKPOINT_SECONDS:
             self.out.mkdir(parents=True, exist_ok=True)
-            save_restart(self.out, self.name, self.params, restart)
+            save_restart(self.out, self.name, self.params, restart,
+                         {"snapshots": self.snapshots, "written": self.written, "chunk": self.chunk})
             if series is not None and self.table:
                 _write_table(self.out, self.table, series())
             self.last = time.perf_counter()
@@ -380,27 +460,39 @@ class _Checkpoints:
 
 
 def _runner(spec: _Flow):
-    def run(out_dir: Path, params: dict | None, progress: bool = True, resume: bool = False) -> dict:
-        """Run (or, ``resume``, continue from the folder's checkpoint) and report."""
+    def run(out_dir: Path, params: dict | None, progress: bool = True, resume: bool = False,
+            snapshots: int | None = None) -> dict:
+        """Run (or, ``resume``, continue from the folder's checkpoint) and report; ``snapshots``:
+        that many field snapshots at evenly spaced times (:class:`_Outputs`; the flows with a
+        field, which then run in shorter chunks, :func:`snapshot_chunk`)."""
         import signal
 
         from finray.errors import RunInterrupted
         from finray.runner import _Stop, _StopFlag, _stop_on_signals
 
         out = Path(out_dir)
-        restart = {}
+        restart, written = {}, []
+        if snapshots is not None and (not spec.fields or snapshots < 1):
+            raise CaseError(f"case {spec.name!r}: --snapshots does not apply (this flow writes no fields)"
+                            if not spec.fields else f"--snapshots must be at least 1, got {snapshots}")
         if not resume:  # a fresh run: a stale checkpoint in the folder must not be resumed later
             (out / CHECKPOINT).unlink(missing_ok=True)
+            chunk = snapshot_chunk(params, snapshots or 0)
         else:
             start, meta = load_restart(out)
-            params = meta["params"]
+            params, snapshots, written, chunk = (meta["params"], meta.get("snapshots") or 0,
+                                                 meta.get("written") or [], meta.get("chunk"))
             restart["start"] = start
             if progress:
                 print(f"finray: resuming {spec.name} at t = {start.t:.6g} "
                       f"({sum(meta['chunks'])} steps done) -> {out}", file=sys.stderr)
+        if chunk is not None:
+            restart["chunk"] = chunk
         flag = _StopFlag()
-        saver = _Checkpoints(out, spec.name, params, flag, spec.table) if spec.restartable else None
+        saver = (_Outputs(out, spec.name, params, flag, spec.table, snapshots or 0, written, chunk)
+                 if spec.restartable else None)
         if saver is not None:
+            saver.prune() if resume else _remove_snapshots(out)
             restart["on_chunk"] = saver
         line = _ProgressLine(spec.name) if progress else None
         t0 = time.perf_counter()
@@ -426,10 +518,7 @@ def _runner(spec: _Flow):
         if series is not None and spec.table:
             _write_table(out, spec.table, series)
         if field is not None:
-            from finray.io.vtk import write_vti
-
-            write_vti(out / FIELD, field["origin"], field["spacing"], field["shape"], field["arrays"],
-                      time=field["time"])
+            _write_image(out / FIELD, _image(field, params))
         write_summary(out, data)
         (out / CHECKPOINT).unlink(missing_ok=True)  # finished: nothing to resume
         data = report(spec.name, out)
@@ -497,7 +586,7 @@ def _flows() -> list[_Flow]:
               lambda p, progress, **r: V.cylinder_re40(res=p["res"], lx=p["lx"], ly=p["ly"], t_end=p["t_end"],
                                                        dtype=_dtype(p), progress=progress, series=True,
                                                        **_penalty(p), **r),
-              validate=_check("cylinder-re40", positive=("t_end", "lx", "ly", "band_time"), whole=("res",),
+              fields=True, validate=_check("cylinder-re40", positive=("t_end", "lx", "ly", "band_time"), whole=("res",),
                               choices={"precision": PRECISIONS, "penalisation": PENALISATIONS},
                               at_least=_resolved)),
         _Flow("cylinder-re100", "fixed circular cylinder at Re = 100: Strouhal number, drag, lift", re100,
@@ -506,7 +595,7 @@ def _flows() -> list[_Flow]:
                                                         upstream=p["upstream"], advection=p["advection"],
                                                         cfl=p["cfl"], dtype=_dtype(p), progress=progress,
                                                         series=True, **_penalty(p), **r),
-              validate=_check("cylinder-re100", positive=("t_end", "lx", "ly", "upstream", "cfl", "band_time"),
+              fields=True, validate=_check("cylinder-re100", positive=("t_end", "lx", "ly", "upstream", "cfl", "band_time"),
                               whole=("res",),
                               choices={"precision": PRECISIONS, "advection": SCHEMES, "penalisation": PENALISATIONS},
                               at_most={"cfl": CFL_MAX}, at_least=_resolved)),
@@ -516,7 +605,7 @@ def _flows() -> list[_Flow]:
                                                       upstream=p["upstream"], advection=p["advection"],
                                                       quarter=p["quarter"], dtype=_dtype(p), progress=progress,
                                                       series=True, **_penalty(p), **r),
-              validate=_check("sphere-re100", positive=("t_end", "lx", "lyz", "upstream", "band_time"),
+              fields=True, validate=_check("sphere-re100", positive=("t_end", "lx", "lyz", "upstream", "band_time"),
                               whole=("res",),
                               choices={"precision": PRECISIONS, "advection": SCHEMES, "penalisation": PENALISATIONS},
                               at_least=_resolved)),

@@ -141,7 +141,7 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
     chunk; ``series``: also the drag coefficients of every step (:func:`_force_series`) and the final
     flow (``"field"``, :func:`final_field`).
     ``band_time``, ``pressure_guess``: the penalisation options of ``flow.StepConfig`` that make
-    this steady flow independent of ``dt`` (docs/fluid.md). ``on_chunk(Restart, series)`` is called after
+    this steady flow independent of ``dt`` (docs/fluid.md). ``on_chunk(Restart, ChunkOutputs)`` is called after
     each chunk; ``start``, a :class:`Restart` of the same set-up, resumes the run from it.
     """
     res = res or (10 if quick else 20)
@@ -156,7 +156,7 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
     config = flow.StepConfig(band_time=band_time, pressure_guess=pressure_guess)
     series_of = partial(_drag_series, scale=0.5 * D)
     st, hist, wall, run = _simulate(st, g, flow.params(g, 1.0 / 40.0), t_end, progress, start, on_chunk,
-                                    series_of, cfl=0.3, chunk=chunk, bodies=b, config=config)
+                                    series_of, partial(final_field, g=g, chi=chi), cfl=0.3, chunk=chunk, bodies=b, config=config)
     steps = _steps(hist)
     F = hist[-1].forces
     k = min(50, F.pressure.shape[0])
@@ -262,19 +262,28 @@ class Restart(NamedTuple):
     t: float
 
 
+class ChunkOutputs(NamedTuple):
+    """What ``on_chunk`` can write after a chunk, computed only when called: ``series()`` the
+    run's per-step table so far, ``field()`` the flow now (:func:`final_field`); each None where
+    the flow has none."""
+
+    series: Callable | None
+    field: Callable | None
+
+
 def _simulate(st, g: Grid, prm, t_end: float, progress, start: Restart | None, on_chunk: Callable | None,
-              series_of: Callable | None = None, **kw):
+              series_of: Callable | None = None, field_of: Callable | None = None, **kw):
     """``flow.simulate`` to ``t_end`` from ``st`` or from ``start``, with the progress callback;
-    ``on_chunk(Restart, series)`` after each chunk, where ``series()`` gives the run's per-step
-    series so far (``series_of(history)``; ``series`` is None without ``series_of``). Returns
-    ``(state, history, wall, steps)``: the wall time and the number of steps of this call (not of
-    the chunks it resumed from)."""
+    ``on_chunk(Restart, ChunkOutputs)`` after each chunk, the outputs from ``series_of(history)``
+    and ``field_of(state)``. Returns ``(state, history, wall, steps)``: the wall time and the
+    number of steps of this call (not of the chunks it resumed from)."""
     prior = [] if start is None else list(start.history)
     extra = {} if start is None else {"history": prior, "t_start": start.t}
 
     def hook(state, hist, t):
         hist = list(hist)
-        on_chunk(Restart(state, hist, t), None if series_of is None else (lambda: series_of(hist)))
+        on_chunk(Restart(state, hist, t), ChunkOutputs(None if series_of is None else (lambda: series_of(hist)),
+                                                       None if field_of is None else (lambda: field_of(state))))
 
     t0 = time.perf_counter()
     st, hist = flow.simulate(st if start is None else start.state, g, prm, t_end=t_end,
@@ -364,7 +373,7 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
     coefficients of every step (:func:`_force_series`) and the final flow (``"field"``,
     :func:`final_field`). ``band_time``, ``pressure_guess``: the
     penalisation options of ``flow.StepConfig`` that make a steady flow independent of ``dt``.
-    ``on_chunk(Restart, series)`` is called after each chunk; ``start``, a :class:`Restart` of the same
+    ``on_chunk(Restart, ChunkOutputs)`` is called after each chunk; ``start``, a :class:`Restart` of the same
     set-up, resumes the run from it.
     """
     res = res or (8 if quick else 20)
@@ -381,8 +390,8 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), bump))
     config = flow.StepConfig(advection=advection, band_time=band_time, pressure_guess=pressure_guess)
     st, hist, wall, run = _simulate(st, g, flow.params(g, 1.0 / 100.0), t_end, progress, start, on_chunk,
-                                    partial(_force_series, scale=0.5 * D), cfl=cfl, chunk=chunk, bodies=b,
-                                    config=config)
+                                    partial(_force_series, scale=0.5 * D), partial(final_field, g=g, chi=b.chi[0]),
+                                    cfl=cfl, chunk=chunk, bodies=b, config=config)
     f = _force_series(hist, 0.5 * D)
     t, fy, fpen_y = f["t"], f["cl"], f["cl_momentum_exchange"]
     m = t > t_end * 2.0 / 3.0
@@ -446,7 +455,8 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
     area = np.pi * D ** 2 / 4 / copies
     series_of = partial(_drag_series, scale=0.5 * area)  # cd only: a quarter's y force is not a lift
     st, hist, wall, run = _simulate(st, g, flow.params(g, 1.0 / 100.0), t_end, progress, start, on_chunk,
-                                    series_of, cfl=0.3, chunk=chunk, bodies=b, symmetry=symmetry, config=config)
+                                    series_of, partial(final_field, g=g, chi=b.chi[0]), cfl=0.3, chunk=chunk,
+                                    bodies=b, symmetry=symmetry, config=config)
     steps = _steps(hist)
     F = hist[-1].forces
     k = min(50, F.pressure.shape[0])
