@@ -36,6 +36,9 @@ def test_cylinder_re100_case_takes_its_grid_from_the_command_line_and_plots_its_
     """A tiny grid (D/4, 8 D x 6 D, t = 3): the run folder holds the force history of every step,
     its plot, the final flow (flow.vti, vorticity.png) and a comparison whose verdicts follow
     from the values and the published ranges."""
+    import h5py
+
+    from finray.io.hdf5 import read_timeseries_h5
     from finray.io.vtk import read_vti
 
     out = tmp_path / "cyl"
@@ -48,6 +51,11 @@ def test_cylinder_re100_case_takes_its_grid_from_the_command_line_and_plots_its_
     names, rows = _table(out / "timeseries.csv")
     assert names == ["t", "cd", "cd_viscous", "cl", "cd_momentum_exchange", "cl_momentum_exchange"]
     assert len(rows) == data["headline"]["steps"] and rows[-1][0] == pytest.approx(3.0, rel=1e-6)
+    h5 = read_timeseries_h5(out / "timeseries.h5")  # the same values, with units
+    assert list(h5) == names and all(np.array_equal(h5[k], [r[i] for r in rows]) for i, k in enumerate(names))
+    with h5py.File(out / "timeseries.h5", "r") as f:
+        assert f.attrs["case"] == "cylinder-re100" and "diameters" in f.attrs["units"]
+        assert f["cd"].attrs["units"] == "1" and "drag coefficient" in f["cd"].attrs["long_name"]
     assert (out / "forces.png").stat().st_size > 0 and data["plots"] == ["forces.png", "vorticity.png"]
     img = read_vti(out / "flow.vti")
     assert img.shape == (32, 24) and img.spacing == 0.25 and img.time == pytest.approx(3.0, rel=1e-6)

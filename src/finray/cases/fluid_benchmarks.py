@@ -174,7 +174,17 @@ def _read_csv(path: Path) -> dict:
     return {k: rows[:, i] for i, k in enumerate(names)}
 
 
-def _write_table(out: Path, name: str, table: dict) -> None:
+#: the time series in HDF5 beside ``timeseries.csv`` (the coupled runs' name and format)
+TIMESERIES_H5 = "timeseries.h5"
+#: the units of the validation flows, a file attribute of :data:`TIMESERIES_H5`
+_UNITS = "lengths in diameters D, velocities in the inflow speed U, times in D/U"
+
+
+def _write_table(out: Path, name: str, table: dict, case: str | None = None) -> None:
+    """Write ``table`` (columns, shorter ones padded with NaN) as the CSV file ``name``; a
+    ``timeseries.csv`` also as :data:`TIMESERIES_H5` (the same values, with units and the case's
+    name; a file that cannot be written is reported and left out, the CSV being the record)."""
+    from finray.io.hdf5 import H5_ERRORS, TimeSeriesH5, csv_values
     from finray.io.output import write_csv
 
     keys = list(table)
@@ -184,6 +194,13 @@ def _write_table(out: Path, name: str, table: dict) -> None:
         v = np.asarray(table[k], float)
         cols[: len(v), i] = v
     write_csv(out / name, keys, cols)
+    if name != "timeseries.csv":
+        return
+    try:
+        TimeSeriesH5(out / TIMESERIES_H5, {"case": case, "units": _UNITS}, unit_system="D, U").write(
+            {k: csv_values(cols[:, i]) for i, k in enumerate(keys)})
+    except H5_ERRORS as exc:
+        print(f"finray: {TIMESERIES_H5} not written ({exc}); timeseries.csv holds the same values", file=sys.stderr)
 
 
 def _plots(name: str, out: Path, data: dict) -> list[Path]:
@@ -452,7 +469,7 @@ class _Outputs:
             save_restart(self.out, self.name, self.params, restart,
                          {"snapshots": self.snapshots, "written": self.written, "chunk": self.chunk})
             if series is not None and self.table:
-                _write_table(self.out, self.table, series())
+                _write_table(self.out, self.table, series(), self.name)
             self.last = time.perf_counter()
             self.saved = (restart.t, _steps(restart.history))
         if self.flag.requested:
@@ -516,7 +533,7 @@ def _runner(spec: _Flow):
         data["reference"] = REFERENCES.get(spec.name, {})
         out.mkdir(parents=True, exist_ok=True)
         if series is not None and spec.table:
-            _write_table(out, spec.table, series)
+            _write_table(out, spec.table, series, spec.name)
         if field is not None:
             _write_image(out / FIELD, _image(field, params))
         write_summary(out, data)

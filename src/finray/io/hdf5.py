@@ -75,6 +75,13 @@ _EXACT = {
     "energy_residual": ("power", "dKE/dt - P_in - P_base - P_h (backward difference)"),
     "P_out": ("power", "output power, eq. 32"),
     "speed_bl": ("rate", "speed of the centre of mass in body lengths per unit time"),
+    # the fluid validation flows (finray.cases.fluid_benchmarks): coefficients on 1/2 rho U^2 D
+    # (per unit span) or 1/2 rho U^2 pi D^2 / 4 (the sphere)
+    "cd": ("one", "drag coefficient of the body from the surface stress (pressure + viscous)"),
+    "cd_viscous": ("one", "viscous part of cd"),
+    "cl": ("one", "lift coefficient of the body from the surface stress"),
+    "cd_momentum_exchange": ("one", "drag coefficient of the body from the momentum exchange of the penalisation"),
+    "cl_momentum_exchange": ("one", "lift coefficient of the body from the momentum exchange of the penalisation"),
 }
 for _c in "xyz":
     _EXACT[_c] = ("length", f"position of the reference body's frame origin, {_c} (world axes)")
