@@ -98,7 +98,8 @@ def _cmd_run(args) -> int:
             runs = [(f"{sweep[0]} = {text}", {**overrides, sweep[0]: value}) for text, value in sweep[1]]
         elif not is_case_path(args.case) and case.sweep is not None and case.sweep[0] not in overrides:
             runs = [(f"{case.sweep[0]} = {v}", {**overrides, case.sweep[0]: v}) for v in case.sweep[1]]
-        return _dry_run(name, args.quick, runs, check, build, args.estimate, out, args.force)
+        fluid = None if is_case_path(args.case) else (lambda ov: case.estimate(args.quick, ov))
+        return _dry_run(name, args.quick, runs, check, build, args.estimate, out, args.force, fluid)
     held, forceable = _previous_run(out)
     if held and not (args.force and forceable):
         raise FinrayError(held)
@@ -171,10 +172,13 @@ def _held_run(out: Path) -> str | None:
             + f"): continue it with 'finray resume {out}', or {hint}")
 
 
-def _dry_run(name: str, quick: bool, runs, check, build, estimate: bool, out: Path, force: bool) -> int:
+def _dry_run(name: str, quick: bool, runs, check, build, estimate: bool, out: Path, force: bool,
+             fluid=None) -> int:
     """``finray run ... --dry-run``: each run's input checked and its set-up described, nothing
-    written or run (``--estimate``: one chunk compiled and timed, :func:`finray.preflight.preflight`).
-    The last line says whether the output folder holds a run that the run would refuse to replace."""
+    written or run (``--estimate``: one chunk compiled and timed, :func:`finray.preflight.preflight`;
+    a fluid validation flow, which has no coupled set-up, ``fluid(overrides)``: a few chunks of
+    it timed). The last line says whether the output folder holds a run that the run would
+    refuse to replace."""
     from finray.preflight import describe, preflight
 
     for label, ov in runs:
@@ -186,8 +190,13 @@ def _dry_run(name: str, quick: bool, runs, check, build, estimate: bool, out: Pa
         except FinrayError as exc:
             raise type(exc)(f"{label}: {exc}" if label else str(exc)) from None
         if pf is None:
-            print(f"{where}: parameters checked; a fluid-only validation run, which has no coupled set-up to "
-                  f"describe")
+            text = fluid(ov) if estimate and fluid is not None else None
+            if text is None:
+                print(f"{where}: parameters checked; a fluid-only validation run (--estimate runs a few "
+                      f"chunks of it and times them)")
+            else:
+                print(f"{where}: parameters checked; estimate (nothing written):")
+                print("  " + text.replace("\n", "\n  "))
             continue
         print(f"{where}: checked as a run checks it before its first step; nothing run or written")
         print("  " + describe(pf).replace("\n", "\n  "))

@@ -272,3 +272,20 @@ def test_an_interrupted_validation_run_resumes_to_the_uninterrupted_result(tmp_p
     assert "holds a finished run (summary.json, no checkpoint): there is nothing to resume" in capsys.readouterr().err
     head_a, head_b = (json.loads((d / "summary.json").read_text())["headline"] for d in (tmp_path / "a", out))
     assert head_a["cd_mean"] == head_b["cd_mean"] and head_a["steps"] == head_b["steps"]
+
+
+def test_estimate_of_a_validation_run_times_a_few_chunks_and_writes_nothing(tmp_path, capsys):
+    """``--estimate`` of the cylinder (D/4, 8 D x 6 D): its grid, the step after the start and
+    the steps to t_end at it, a timed rate; no output folder. ``--dry-run`` runs nothing."""
+    out = tmp_path / "est"
+    args = ["run", "cylinder-re100", "--out", str(out), "--set", "res=4", "--set", "t_end=30", "--set", "lx=8",
+            "--set", "ly=6", "--set", "upstream=3"]
+    assert main([*args, "--estimate"]) == 0
+    text = capsys.readouterr().out
+    assert "grid        32 x 24 cells (768), float32, 2D" in text and "steps to t = 30" in text
+    dt = float(text.split("dt = ")[1].split()[0])
+    steps = int(text.split("about ")[1].split()[0].replace(",", ""))
+    assert 0.3 * 0.25 / 3.0 < dt <= 0.3 * 0.25 and abs(steps - 30 / dt) <= 22  # CFL 0.3, h = 1/4; 21 steps run
+    assert "ms per step" in text and not out.exists()
+    assert main([*args, "--dry-run"]) == 0
+    assert "--estimate runs a few chunks" in capsys.readouterr().out and not out.exists()

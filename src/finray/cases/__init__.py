@@ -43,6 +43,7 @@ class Case:
     sweep: tuple | None = None  # (parameter, values): the default run is one run per value
     sweep_reporter: Callable[[Path], dict] | None = field(default=None, repr=False)  # sweep folder -> summary
     validate: Callable[[dict], None] | None = field(default=None, repr=False)  # params -> CaseError if bad
+    estimator: Callable[[dict], str] | None = field(default=None, repr=False)  # params -> a fluid run's estimate
 
     def run(self, out_dir: Path, quick: bool = False, overrides: dict | None = None,
             progress: bool = True, **run_options) -> dict:
@@ -155,6 +156,16 @@ class Case:
         if self.builder is None:
             return None
         return self.builder(resolve_params(self, quick, overrides or {}))
+
+    def estimate(self, quick: bool = False, overrides: dict | None = None) -> str | None:
+        """``--estimate`` of a case without a coupled set-up (a fluid validation flow): its set-up
+        run briefly and timed (:func:`finray.cases.fluid_benchmarks.estimate`); None for others."""
+        if self.estimator is None or self.builder is not None:
+            return None
+        params = resolve_params(self, quick, overrides or {})
+        if self.validate is not None:
+            self.validate(params)
+        return self.estimator(params)
 
 
 _REGISTRY: dict[str, Case] = {}

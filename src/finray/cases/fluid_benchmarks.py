@@ -476,6 +476,58 @@ class _Outputs:
             raise _Stop
 
 
+class _Probed(Exception):
+    """Ends a probe run (:func:`estimate`) after its third chunk."""
+
+
+#: steps of each timed chunk of :func:`estimate`
+_PROBE_CHUNK = 10
+
+
+def estimate(spec: _Flow, params: dict) -> str:
+    """``finray run FLOW --estimate``: the flow's set-up run for three chunks (one step, then two
+    of :data:`_PROBE_CHUNK` steps: the first of them compiled, the second timed); the grid, the
+    time step the run chose after its start, the steps to ``t_end`` at that step and the run's
+    wall time at the timed rate. Nothing is written."""
+    if not spec.restartable:  # Taylor-Green: a convergence study of fixed small runs
+        return "a convergence study of short runs on fixed grids (no chunks to time); the quick one takes seconds"
+    marks = []
+
+    def probe(restart, outputs=None):
+        marks.append((time.perf_counter(), float(restart.t), sum(len(i.t) for i in restart.history),
+                      tuple(restart.state.p.shape), str(restart.state.p.dtype)))
+        if len(marks) == 3:
+            raise _Probed
+
+    t0 = time.perf_counter()
+    try:
+        spec.solve(params, None, chunk=_PROBE_CHUNK, on_chunk=probe)
+    except _Probed:
+        pass
+    if len(marks) < 3:
+        return "the run is shorter than the probe (three chunks): it finishes in about the time of the probe, " \
+               f"{time.perf_counter() - t0:.1f} s"
+    (w1, t1, n1, shape, dtype), (w2, t2, n2, _, _), (w3, t3, n3, _, _) = marks
+    per_step = (w3 - w2) / (n3 - n2)
+    dt = (t3 - t2) / (n3 - n2)
+    t_end = float(params["t_end"])
+    steps = n3 + max(0.0, t_end - t3) / dt
+    cells = int(np.prod(shape))
+    grid = " x ".join(str(n) for n in shape)
+    return (f"grid        {grid} cells ({cells:,}), {dtype}, {len(shape)}D\n"
+            f"time        dt = {dt:.4g} after the start (the CFL limit, chosen again each chunk), about "
+            f"{steps:,.0f} steps to t = {t_end:g}\n"
+            f"estimate    {1e3 * per_step:.1f} ms per step ({n3 - n2} steps timed; {per_step / cells * 1e9:.0f} "
+            f"ns/cell/step), set-up and compiling {w2 - t0:.1f} s; the run: about "
+            f"{_clock(steps * per_step + (w2 - t0))}")
+
+
+def _clock(seconds: float) -> str:
+    m, s = divmod(int(round(seconds)), 60)
+    h, m = divmod(m, 60)
+    return f"{h} h {m:02d} min" if h else (f"{m} min {s:02d} s" if m else f"{s} s")
+
+
 def _runner(spec: _Flow):
     def run(out_dir: Path, params: dict | None, progress: bool = True, resume: bool = False,
             snapshots: int | None = None) -> dict:
@@ -632,7 +684,8 @@ def _flows() -> list[_Flow]:
 def _register():
     for spec in _flows():
         register(Case(spec.name, spec.description, spec.defaults, spec.quick, _runner(spec),
-                      reporter=lambda out, name=spec.name: report(name, out), validate=spec.validate))
+                      reporter=lambda out, name=spec.name: report(name, out), validate=spec.validate,
+                      estimator=lambda params, spec=spec: estimate(spec, params)))
 
 
 _register()
