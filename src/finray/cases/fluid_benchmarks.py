@@ -561,7 +561,10 @@ def _runner(spec: _Flow):
         saver = (_Outputs(out, spec.name, params, flag, spec.table, snapshots or 0, written, chunk)
                  if spec.restartable else None)
         if saver is not None:
-            saver.prune() if resume else _remove_snapshots(out)
+            if resume:
+                saver.prune()
+            else:
+                _remove_snapshots(out)
             restart["on_chunk"] = saver
         line = _ProgressLine(spec.name) if progress else None
         t0 = time.perf_counter()
