@@ -156,7 +156,8 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
     config = flow.StepConfig(band_time=band_time, pressure_guess=pressure_guess)
     series_of = partial(_drag_series, scale=0.5 * D)
     st, hist, wall, run = _simulate(st, g, flow.params(g, 1.0 / 40.0), t_end, progress, start, on_chunk,
-                                    series_of, partial(final_field, g=g, chi=chi), cfl=0.3, chunk=chunk, bodies=b, config=config)
+                                    series_of, partial(final_field, g=g, chi=chi), cfl=0.3, chunk=chunk, bodies=b,
+                                    config=config)
     steps = _steps(hist)
     F = hist[-1].forces
     k = min(50, F.pressure.shape[0])
