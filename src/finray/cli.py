@@ -317,11 +317,13 @@ def _cmd_animate(args) -> int:
         raise FinrayError(f"{pvd} lists no existing snapshot")
     out = Path(args.out) if args.out else Path(args.dir) / "vorticity.gif"
     try:  # a run computed on one side of symmetry planes is shown whole
-        symmetry = (read_run(Path(args.dir)).get("grid") or {}).get("symmetry") or []
-    except (FinrayError, OSError, ValueError):  # no or an unreadable run.json: the snapshots as they are
-        symmetry = []
+        meta = read_run(Path(args.dir))
+        symmetry = (meta.get("grid") or {}).get("symmetry") or []
+        unit = "m" if meta.get("units") == "SI" else "a"  # the coupled cases' own unit: the link length a
+    except (FinrayError, OSError, ValueError):  # no run.json: a fluid validation run (whole-domain snapshots)
+        symmetry, unit = [], "D"
     read = (lambda p: unfold_mirrors(read_vti(p), symmetry)) if symmetry else read_vti
-    animate_vorticity(out, [lambda p=p: read(p) for p in files], fps=args.fps, vmax=args.vmax)
+    animate_vorticity(out, [lambda p=p: read(p) for p in files], fps=args.fps, vmax=args.vmax, length_unit=unit)
     print(f"finray: wrote {out} ({len(files)} frames)", file=sys.stderr)
     return 0
 

@@ -683,7 +683,7 @@ def run_setup(setup: CoupledSetup, out_dir: Path, *, progress: bool = True, chec
     g = setup.grid
     meta = {**metadata, "finray_version": finray.__version__, "device": _device(), "name": setup.name,
             "dt": setup.dt, "n_steps": setup.n_steps, "chunk": setup.chunk, "t_start": float(np.asarray(setup.state.t)),
-            "t_end": setup.t_end, "period": setup.period, "body_length": setup.body_length,
+            "t_end": setup.t_end, "period": setup.period, "body_length": setup.body_length, "units": setup.units,
             "grid": {"shape": list(g.shape), "h": g.h, "origin": list(g.origin), "dtype": str(g.dtype),
                      "symmetry": [f if isinstance(f, str) else face_name(*f) for f in setup.symmetry]},
             "options": {"checkpoint_every": int(checkpoint_every), "checkpoint_seconds": float(checkpoint_seconds),

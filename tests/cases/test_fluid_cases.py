@@ -139,6 +139,11 @@ def test_snapshots_of_a_validation_run_survive_an_interruption_and_make_an_anima
     for (_, pa), (_, pb) in zip(whole, resumed):
         ia, ib = read_vti(pa), read_vti(pb)
         assert all(np.array_equal(ia.arrays[k], ib.arrays[k]) for k in ia.arrays)
+    seen = {}
+    monkeypatch.setattr("finray.io.plots.animate_vorticity",
+                        lambda path, frames, **kw: seen.update(kw, n=len(frames)) or path)
+    assert main(["animate", str(b)]) == 0 and seen["n"] == 4 and seen["length_unit"] == "D"  # not run.json's a
+    monkeypatch.undo()
     assert main(["animate", str(b)]) == 0 and (b / "vorticity.gif").stat().st_size > 0
     capsys.readouterr()
     assert main(["run", "cavity-re100", "--quiet", "--out", str(tmp_path / "c"), "--snapshots", "3"]) == 2
