@@ -515,14 +515,7 @@ class _Run:
 
     def prune_fields(self) -> None:
         """Delete snapshot files the checkpoint does not list (written after it)."""
-        keep = {e["file"] for e in self.snapshots}
-        folder = self.out / FIELDS
-        if folder.is_dir():
-            for p in folder.glob("step_*.vti"):
-                if f"{FIELDS}/{p.name}" not in keep:
-                    p.unlink()
-        if self.snapshots or (self.out / PVD).exists():
-            self.write_pvd()
+        vtk.prune_snapshots(self.out, FIELDS, "step_*.vti", self.snapshots, PVD)
 
     # -- the chunk callback -----------------------------------------------------------------
     def after_chunk(self, cs, info) -> None:

@@ -447,14 +447,9 @@ class _Outputs:
 
     def prune(self) -> None:
         """Remove the snapshots written after the checkpoint a run resumes from."""
-        keep = {e["file"] for e in self.written}
-        folder = self.out / SNAPSHOTS
-        if folder.is_dir():
-            for f in folder.glob("t_*.vti"):
-                if f"{SNAPSHOTS}/{f.name}" not in keep:
-                    f.unlink()
-        if self.written or (self.out / PVD).exists():
-            self._write_pvd()
+        from finray.io.vtk import prune_snapshots
+
+        prune_snapshots(self.out, SNAPSHOTS, "t_*.vti", self.written, PVD)
 
     def __call__(self, restart, outputs=None) -> None:
         from finray.fluid.validation import _steps

@@ -22,7 +22,7 @@ import numpy as np
 
 from finray.io.output import atomic_write_text
 
-__all__ = ["write_vti", "read_vti", "write_pvd", "read_pvd", "ImageData", "unfold_mirrors"]
+__all__ = ["write_vti", "read_vti", "write_pvd", "read_pvd", "ImageData", "unfold_mirrors", "prune_snapshots"]
 
 _VTK_TYPES = {np.dtype("float32"): "Float32", np.dtype("float64"): "Float64", np.dtype("uint8"): "UInt8",
               np.dtype("int32"): "Int32", np.dtype("int64"): "Int64"}
@@ -167,3 +167,18 @@ def read_pvd(path: Path) -> list[tuple[float, Path]]:
     path = Path(path)
     root = ET.parse(path).getroot()
     return [(float(ds.get("timestep")), path.parent / ds.get("file")) for ds in root.iter("DataSet")]
+
+
+def prune_snapshots(out: Path, folder: str, pattern: str, entries: Sequence[dict], pvd: str) -> None:
+    """A resumed run's snapshots: remove the files ``out/folder/pattern`` that ``entries`` (dicts
+    with ``t`` and ``file``, relative to ``out``) do not list (written after the checkpoint the
+    run resumes from), and rewrite the time series ``out/pvd`` from ``entries`` where there are
+    entries or a file to correct."""
+    out = Path(out)
+    keep = {e["file"] for e in entries}
+    if (out / folder).is_dir():
+        for p in (out / folder).glob(pattern):
+            if f"{folder}/{p.name}" not in keep:
+                p.unlink()
+    if entries or (out / pvd).exists():
+        write_pvd(out / pvd, [(e["t"], e["file"]) for e in entries])
