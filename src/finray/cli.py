@@ -62,6 +62,10 @@ def _cmd_run(args) -> int:
     overrides = parse_overrides(args.set)
     sweep = _parse_sweep(args.sweep)
     progress = not args.quiet
+    params_of = _parameter_file(args.case, args.quick, overrides)
+    if params_of is not None:  # a parameter file of a Python-built case: its values are --set values
+        case_name, overrides, origin = params_of
+        args = argparse.Namespace(**{**vars(args), "case": case_name, "origin": origin})
     if is_case_path(args.case):  # a user's case file
         name = load_case(args.case, overrides, args.quick).name  # input errors before anything runs
 
@@ -74,8 +78,8 @@ def _cmd_run(args) -> int:
     else:
         case = get_case(args.case)
         name = case.name
-        opts = {k: v for k, v in (("checkpoint_every", args.checkpoint_every), ("snapshots", args.snapshots))
-                if v is not None}
+        opts = {k: v for k, v in (("checkpoint_every", args.checkpoint_every), ("snapshots", args.snapshots),
+                                  ("origin", getattr(args, "origin", None))) if v is not None}
 
         def check(ov):
             case.check(args.quick, ov)
@@ -117,6 +121,22 @@ def _cmd_run(args) -> int:
             print(f"finray: wrote {out}: {files}", file=sys.stderr)
         return 0
     return _run_sweep(name, out, overrides, sweep, run, progress, check, args.quick)
+
+
+def _parameter_file(source: str, quick: bool, overrides: dict):
+    """``(case name, overrides, origin)`` when ``source`` is a parameter file of a Python-built
+    case (:mod:`finray.casefile.params`): the file's parameters (with ``quick`` its ``[quick]``
+    ones), then ``overrides`` (``--set``); None for a shipped case name or a case file."""
+    from finray.casefile import is_case_path, read_case
+    from finray.casefile.params import is_parameter_file, load_parameters
+
+    if not is_case_path(source):
+        return None
+    raw, label = read_case(source)
+    if not is_parameter_file(raw):
+        return None
+    case, params = load_parameters(raw, label, quick, overrides)
+    return case.name, params, f"the parameter file {source}"
 
 
 def _previous_run(out: Path) -> tuple[str | None, bool]:
@@ -221,11 +241,14 @@ def _check_writable(out: Path) -> None:
 def _removed_if_left_empty(out: Path, fresh: bool):
     """Remove the output folder this run made (``fresh``) if the run fails before it writes
     anything into it (e.g. a solver that refuses its set-up), so that no empty folder is left."""
+    from finray.casefile.params import PARAMETERS_FILE
+
     try:
         yield
     except BaseException:
         if fresh:
             with contextlib.suppress(OSError):
+                (out / PARAMETERS_FILE).unlink(missing_ok=True)  # written before the run started
                 out.rmdir()  # only an empty folder
         raise
 
@@ -266,9 +289,22 @@ def _run_sweep(name, out: Path, overrides: dict, sweep, run, progress: bool, che
 
 
 def _cmd_new(args) -> int:
-    from finray.casefile import shipped_case_text
+    from finray.casefile import shipped_case_text, shipped_cases
+    from finray.casefile.params import parameter_text
+    from finray.cases import list_cases
 
-    text = shipped_case_text(args.name)
+    python_cases = {c.name: c for c in list_cases() if c.case_file is None}
+    if args.name in python_cases and args.name not in shipped_cases():
+        text = parameter_text(python_cases[args.name])  # a case built in Python: its parameters
+    elif args.name in shipped_cases():
+        text = shipped_case_text(args.name)
+    else:
+        from finray.casefile.messages import closest
+
+        hint = closest(args.name, [*shipped_cases(), *python_cases])
+        raise FinrayError(f"no shipped case {args.name!r}" + (f" (did you mean {hint!r}?)" if hint else "")
+                          + f"; case files: {', '.join(sorted(shipped_cases()))}; parameter files: "
+                          + ", ".join(sorted(python_cases)))
     path = Path(args.path) if args.path else Path(f"{args.name}.toml")
     if path.is_dir():
         path = path / f"{args.name}.toml"
@@ -335,7 +371,8 @@ def _cmd_cases(args) -> int:
     width = max(len(c.name) for c in cases)
     for c in cases:
         print(f"{c.name:<{width}}  {'[toml]' if c.case_file else '      '}  {c.description}")
-    print("[toml]: a shipped case file; 'finray new NAME' copies it out, 'finray run FILE.toml' runs a copy",
+    print("[toml]: a shipped case file; the others take a parameter file. 'finray new NAME' writes either, "
+          "'finray run FILE.toml' runs it",
           file=sys.stderr)
     return 0
 

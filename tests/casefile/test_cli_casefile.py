@@ -34,8 +34,10 @@ def test_new_writes_the_shipped_file_and_refuses_to_overwrite(tmp_path, capsys):
     assert path.read_text() == shipped_case_text("carling-eel")
     assert main(["new", "three-link", str(tmp_path)]) == 0  # a folder: NAME.toml inside it
     assert (tmp_path / "three-link.toml").exists()
-    assert main(["new", "three-link-vacuum", str(tmp_path / "v.toml")]) == 2
-    assert "no shipped case file 'three-link-vacuum'" in capsys.readouterr().err
+    assert main(["new", "three-link-vacum", str(tmp_path / "v.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "no shipped case 'three-link-vacum' (did you mean 'three-link-vacuum'?)" in err
+    assert "parameter files: cavity-re100" in err and not (tmp_path / "v.toml").exists()
 
 
 def test_set_errors_name_the_field(tmp_path, capsys):

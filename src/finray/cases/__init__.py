@@ -63,6 +63,14 @@ class Case:
         params = resolve_params(self, quick, overrides or {})
         if self.validate is not None:
             self.validate(params)
+        origin = run_options.pop("origin", None)
+        if self.case_file is None:  # the resolved parameters beside the outputs, as a file to rerun
+            from finray.casefile.params import write_parameters
+
+            Path(out_dir).mkdir(parents=True, exist_ok=True)
+            write_parameters(Path(out_dir), self, params, origin or f"finray run {self.name}"
+                             + (" --quick" if quick else "")
+                             + "".join(f" --set {k}={v}" for k, v in (overrides or {}).items()))
         if self.builder is None:  # a fluid validation flow: of the run options, only snapshots
             other = [k for k in run_options if k != "snapshots"]
             if other:

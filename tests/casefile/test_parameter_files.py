@@ -1,0 +1,72 @@
+"""Parameter files: the shipped cases built in Python as TOML (``finray new NAME`` writes one,
+``finray run FILE.toml`` runs it, the run folder keeps the resolved one as parameters.toml),
+and their bad input named key by key."""
+
+import json
+import tomllib
+
+import pytest
+
+from finray.cases import list_cases
+from finray.cli import main
+
+_CYL = ["--set", "res=4", "--set", "t_end=2", "--set", "lx=8", "--set", "ly=6", "--set", "upstream=3"]
+
+
+@pytest.mark.parametrize("name", sorted(c.name for c in list_cases() if c.case_file is None))
+def test_every_python_built_case_has_a_parameter_file_with_its_defaults(tmp_path, name):
+    from finray.cases import get_case
+
+    case = get_case(name)
+    assert main(["new", name, str(tmp_path)]) == 0
+    raw = tomllib.loads((tmp_path / f"{name}.toml").read_text())
+    assert raw["case"] == name and raw["parameters"] == case.defaults and raw.get("quick", {}) == case.quick
+
+
+def test_a_parameter_file_runs_the_case_and_the_folder_keeps_the_run_as_a_file_that_reruns_it(tmp_path, capsys,
+                                                                                                  monkeypatch):
+    """The file's values, then --quick's [quick] and --set: what the run used (summary.json) and
+    what parameters.toml says; parameters.toml run again gives the same drag, to the bit."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["new", "cylinder-re100"]) == 0
+    text = (tmp_path / "cylinder-re100.toml").read_text().replace("cfl = 0.3", "cfl = 0.25")
+    (tmp_path / "cyl.toml").write_text(text)
+    assert main(["run", "cyl.toml", "--quick", "--quiet", "--out", "a", *_CYL]) == 0
+    first = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert first["parameters"]["cfl"] == 0.25 and first["parameters"]["res"] == 4  # the file, then --set
+    kept = tomllib.loads((tmp_path / "a" / "parameters.toml").read_text())
+    assert kept == {"case": "cylinder-re100", "parameters": first["parameters"]}
+    assert main(["run", "a/parameters.toml", "--quiet", "--out", "b"]) == 0
+    again = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert again["parameters"] == first["parameters"]
+    assert again["headline"]["cd_mean"] == first["headline"]["cd_mean"]
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize("text, message", [
+    ('case = "cylinder-re10"', "case = 'cylinder-re10': expected one of cavity-re100"),
+    ('case = "cylinder-re10"', "did you mean 'cylinder-re100'?"),
+    ('case = "three-link"', "case = 'three-link' has a case file of its own: finray new three-link copies it out"),
+    ('case = "cylinder-re100"\n[parameters]\nress = 4', "parameters.ress: unknown key; did you mean 'res'?"),
+    ('case = "cylinder-re100"\n[parameters]\nres = 4.5', "parameters.res = 4.5: expected an integer"),
+    ('case = "cylinder-re100"\n[parameters]\nt_end = "long"', "parameters.t_end = 'long': expected a number"),
+    ('case = "cylinder-re100"\n[paramters]\nres = 4', "paramters: unknown key; did you mean 'parameters'?"),
+    ('case = "cylinder-re100"\n[parameters]\nres = 3', "parameter 'res' must be at least 4"),
+    ('case = "cylinder-re100"\n[parameters]\nadvection = "quik"', "parameter 'advection' = 'quik'; valid: quick"),
+])
+def test_bad_parameter_files_name_the_key_the_value_and_what_was_expected(tmp_path, capsys, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text + "\n")
+    assert main(["run", str(path), "--quiet", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert not (tmp_path / "x").exists()
+
+
+def test_set_values_on_a_parameter_file_are_checked_against_the_case(tmp_path, capsys):
+    path = tmp_path / "cyl.toml"
+    assert main(["new", "cylinder-re100", str(path)]) == 0
+    assert main(["run", str(path), "--set", "ress=3", "--out", str(tmp_path / "x")]) == 2
+    assert "--set: ress: unknown key; did you mean 'res'?" in capsys.readouterr().err
+    assert main(["run", str(path), "--set", "res=4.5", "--out", str(tmp_path / "x")]) == 2
+    assert "--set: res = 4.5: expected an integer" in capsys.readouterr().err
