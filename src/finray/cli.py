@@ -102,7 +102,8 @@ def _cmd_run(args) -> int:
             runs = [(f"{sweep[0]} = {text}", {**overrides, sweep[0]: value}) for text, value in sweep[1]]
         elif not is_case_path(args.case) and case.sweep is not None and case.sweep[0] not in overrides:
             runs = [(f"{case.sweep[0]} = {v}", {**overrides, case.sweep[0]: v}) for v in case.sweep[1]]
-        fluid = None if is_case_path(args.case) else (lambda ov: case.estimate(args.quick, ov))
+        fluid = (None if is_case_path(args.case) or case.estimator is None
+                 else (lambda ov: case.estimate(args.quick, ov)))
         return _dry_run(name, args.quick, runs, check, build, args.estimate, out, args.force, fluid)
     held, forceable = _previous_run(out)
     if held and not (args.force and forceable):
@@ -210,13 +211,15 @@ def _dry_run(name: str, quick: bool, runs, check, build, estimate: bool, out: Pa
         except FinrayError as exc:
             raise type(exc)(f"{label}: {exc}" if label else str(exc)) from None
         if pf is None:
-            text = fluid(ov) if estimate and fluid is not None else None
-            if text is None:
-                print(f"{where}: parameters checked; a fluid-only validation run (--estimate runs a few "
-                      f"chunks of it and times them)")
+            if fluid is None:
+                print(f"{where}: parameters checked; this case runs its own driver, with no coupled set-up "
+                      f"to describe")
+            elif not estimate:
+                print(f"{where}: parameters checked; a fluid validation flow (--estimate runs a few chunks of "
+                      f"it and times them)")
             else:
                 print(f"{where}: parameters checked; estimate (nothing written):")
-                print("  " + text.replace("\n", "\n  "))
+                print("  " + fluid(ov).replace("\n", "\n  "))
             continue
         print(f"{where}: checked as a run checks it before its first step; nothing run or written")
         print("  " + describe(pf).replace("\n", "\n  "))

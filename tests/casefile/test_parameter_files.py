@@ -70,3 +70,16 @@ def test_set_values_on_a_parameter_file_are_checked_against_the_case(tmp_path, c
     assert "--set: ress: unknown key; did you mean 'res'?" in capsys.readouterr().err
     assert main(["run", str(path), "--set", "res=4.5", "--out", str(tmp_path / "x")]) == 2
     assert "--set: res = 4.5: expected an integer" in capsys.readouterr().err
+
+
+def test_dry_run_of_a_case_with_its_own_driver_says_so(tmp_path, capsys):
+    """flapping-plate runs its own driver (no coupled set-up, no fluid estimate): --dry-run says
+    so and writes nothing, from its name or from its parameter file."""
+    path = tmp_path / "plate.toml"
+    assert main(["new", "flapping-plate", str(path)]) == 0
+    capsys.readouterr()
+    for source in ("flapping-plate", str(path)):
+        assert main(["run", source, "--quick", "--dry-run", "--out", str(tmp_path / "x")]) == 0
+        out = capsys.readouterr().out
+        assert "flapping-plate (quick): parameters checked; this case runs its own driver" in out
+    assert not (tmp_path / "x").exists()

@@ -293,4 +293,4 @@ def test_estimate_of_a_validation_run_times_a_few_chunks_and_writes_nothing(tmp_
     assert 0.3 * 0.25 / 3.0 < dt <= 0.3 * 0.25 and abs(steps - 30 / dt) <= 22  # CFL 0.3, h = 1/4; 21 steps run
     assert "ms per step" in text and not out.exists()
     assert main([*args, "--dry-run"]) == 0
-    assert "--estimate runs a few chunks" in capsys.readouterr().out and not out.exists()
+    assert "a fluid validation flow (--estimate runs a few chunks" in capsys.readouterr().out and not out.exists()
