@@ -64,7 +64,10 @@ def _cmd_run(args) -> int:
     progress = not args.quiet
     params_of = _parameter_file(args.case, args.quick, overrides)
     if params_of is not None:  # a parameter file of a Python-built case: its values are --set values
-        case_name, overrides, origin = params_of
+        case_name, merged, origin = params_of
+        if sweep is not None and sweep[0] not in overrides:
+            merged.pop(sweep[0], None)  # the swept key's value in the file is what the sweep replaces
+        overrides = merged
         args = argparse.Namespace(**{**vars(args), "case": case_name, "origin": origin})
     if is_case_path(args.case):  # a user's case file
         name = load_case(args.case, overrides, args.quick).name  # input errors before anything runs

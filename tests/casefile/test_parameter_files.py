@@ -83,3 +83,16 @@ def test_dry_run_of_a_case_with_its_own_driver_says_so(tmp_path, capsys):
         out = capsys.readouterr().out
         assert "flapping-plate (quick): parameters checked; this case runs its own driver" in out
     assert not (tmp_path / "x").exists()
+
+
+def test_a_sweep_of_a_parameter_file_replaces_the_files_value_of_the_swept_key(tmp_path, capsys):
+    path = tmp_path / "cyl.toml"
+    assert main(["new", "cylinder-re100", str(path)]) == 0
+    path.write_text(path.read_text().replace("cfl = 0.3", "cfl = 0.25"))
+    args = ["--set", "t_end=1", "--set", "lx=8", "--set", "ly=6", "--set", "upstream=3"]
+    assert main(["run", str(path), "--quiet", "--sweep", "res=4,5", "--out", str(tmp_path / "sw"), *args]) == 0
+    for res in (4, 5):
+        used = json.loads((tmp_path / "sw" / f"res={res}" / "summary.json").read_text())["parameters"]
+        assert used["res"] == res and used["cfl"] == 0.25  # the sweep's value, the file's others
+    assert main(["run", str(path), "--sweep", "res=4,5", "--set", "res=6", "--out", str(tmp_path / "x")]) == 2
+    assert "--sweep res: the same key is also given with --set" in capsys.readouterr().err
