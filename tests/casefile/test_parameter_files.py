@@ -19,8 +19,12 @@ def test_every_python_built_case_has_a_parameter_file_with_its_defaults(tmp_path
 
     case = get_case(name)
     assert main(["new", name, str(tmp_path)]) == 0
-    raw = tomllib.loads((tmp_path / f"{name}.toml").read_text())
+    text = (tmp_path / f"{name}.toml").read_text()
+    raw = tomllib.loads(text)
     assert raw["case"] == name and raw["parameters"] == case.defaults and raw.get("quick", {}) == case.quick
+    assert set(case.notes) == set(case.defaults)  # every parameter says what it is, as a comment
+    table = text.split("[parameters]\n")[1].split("\n\n")[0].splitlines()
+    assert len(table) == len(case.defaults) and all(f"  # {case.notes[line.split(' =')[0]]}" in line for line in table)
 
 
 def test_a_parameter_file_runs_the_case_and_the_folder_keeps_the_run_as_a_file_that_reruns_it(tmp_path, capsys,

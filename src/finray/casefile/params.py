@@ -79,11 +79,20 @@ def _dump(case, params: Mapping[str, Any], quick: Mapping[str, Any] | None = Non
 def parameter_text(case) -> str:
     """The parameter file of a Python-built shipped case: every default, and what ``--quick``
     changes, under comments that say what the case is and how to run the file."""
+    import tomli_w
+
     header = [f"# finray parameter file: {case.name}",
               f"# {case.description}",
               "# Edit the values, then: finray run THIS_FILE.toml (with --quick the [quick] values",
               "# replace theirs; --set key=value overrides a value). Nothing here is evaluated as code.", ""]
-    return "\n".join(header) + _dump(case, case.defaults, case.quick)
+    lines = [tomli_w.dumps({"case": case.name}).strip(), "", "[parameters]"]
+    notes = getattr(case, "notes", None) or {}
+    for k, v in case.defaults.items():
+        line = tomli_w.dumps({k: v}).strip()
+        lines.append(f"{line:<24}  # {notes[k]}" if k in notes else line)
+    if case.quick:
+        lines += ["", "[quick]"] + [tomli_w.dumps({k: v}).strip() for k, v in case.quick.items()]
+    return "\n".join(header + lines) + "\n"
 
 
 def load_parameters(raw: Mapping, label: str, quick: bool = False,

@@ -44,6 +44,7 @@ class Case:
     sweep_reporter: Callable[[Path], dict] | None = field(default=None, repr=False)  # sweep folder -> summary
     validate: Callable[[dict], None] | None = field(default=None, repr=False)  # params -> CaseError if bad
     estimator: Callable[[dict], str] | None = field(default=None, repr=False)  # params -> a fluid run's estimate
+    notes: dict = field(default_factory=dict, repr=False)  # parameter -> what it is (its parameter file's comments)
 
     def run(self, out_dir: Path, quick: bool = False, overrides: dict | None = None,
             progress: bool = True, **run_options) -> dict:

@@ -139,6 +139,15 @@ QUICK = {"cells_per_c": 20, "periods": 4.0, "steps_per_period": 200, "ratio_min"
          "n_ratios": 5}
 
 
+NOTES = {"heave": "heave amplitude h0 of the leading edge, in chords c", "frequency": "heave frequency f",
+         "re": "Reynolds number U c / nu with the peak heave speed U = 2 pi f h0",
+         "thickness": "plate thickness, in c (an ellipse)", "density": "plate density over the fluid's",
+         "cells_per_c": "cells per chord", "periods": "heave periods of each run",
+         "steps_per_period": "time steps per heave period", "ratio_min": "smallest spring stiffness, in k_res",
+         "ratio_max": "largest spring stiffness, in k_res",
+         "n_ratios": "stiffnesses in the sweep, geometrically spaced", "float64": "double precision"}
+
+
 def _run(out_dir: Path, params: dict, progress: bool = True) -> dict:
     from finray.cases.vacuum import check_positive, summary, write_summary
 
@@ -189,7 +198,7 @@ def _register():
     from finray.cases import Case, register
 
     register(Case("flapping-plate", "heaved plate on a torsional spring: thrust resonance with hinge stiffness",
-                  DEFAULTS, QUICK, _run))
+                  DEFAULTS, QUICK, _run, notes=NOTES))
 
 
 _register()

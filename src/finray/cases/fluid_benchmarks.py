@@ -682,11 +682,33 @@ def _flows() -> list[_Flow]:
     ]
 
 
+#: what each parameter of the validation flows is (the comments of their parameter files)
+NOTES = {
+    "res": "cells per diameter D (at least 4)",
+    "n": "cells per side of the cavity",
+    "t_end": "simulated time, in D/U",
+    "lx": "domain length along the flow, in D",
+    "ly": "domain width across the flow, in D (slip walls)",
+    "lyz": "domain width and height across the flow, in D (slip walls)",
+    "upstream": "fluid ahead of the body's centre, in D",
+    "advection": "convection scheme: quick (limited), central or upwind",
+    "cfl": "Courant number of the time step, chosen again each chunk (at most 1)",
+    "quarter": "compute the quarter y, z >= 0 only (two symmetry planes; the drag of the whole)",
+    "precision": "float32 or float64",
+    "penalisation": "stage (each stage imposes the solid fraction) or timed (a steady state independent of dt)",
+    "band_time": "with penalisation = timed: the interface band's relaxation time, in h/U",
+    "quick": "the coarse, short version of the convergence study",
+}
+_CAVITY_NOTES = {"t_end": "simulated time, in side lengths / lid speed"}
+
+
 def _register():
     for spec in _flows():
         register(Case(spec.name, spec.description, spec.defaults, spec.quick, _runner(spec),
                       reporter=lambda out, name=spec.name: report(name, out), validate=spec.validate,
-                      estimator=lambda params, spec=spec: estimate(spec, params)))
+                      estimator=lambda params, spec=spec: estimate(spec, params),
+                      notes={k: v for k, v in {**NOTES, **(_CAVITY_NOTES if spec.name.startswith("cavity")
+                                                                      else {})}.items() if k in spec.defaults}))
 
 
 _register()

@@ -136,6 +136,12 @@ DEFAULTS = {"beta": 10.0, "kc": 0.5, "cells_per_d": 24, "box": 16.0, "periods": 
 QUICK = {"cells_per_d": 12, "box": 12.0, "periods": 3.0, "steps_per_period": 200}
 
 
+NOTES = {"beta": "Stokes number D^2 f / nu", "kc": "Keulegan-Carpenter number U_max T / D",
+         "cells_per_d": "cells per diameter D", "box": "side of the box, in D (no-slip walls)",
+         "periods": "oscillation periods", "steps_per_period": "time steps per period",
+         "float64": "double precision", "half": "compute the half y >= 0 only (a symmetry plane)"}
+
+
 def _run(out_dir: Path, params: dict, progress: bool = True) -> dict:
     from finray.cases.vacuum import check_positive, summary, write_summary
 
@@ -156,7 +162,7 @@ def _register():
 
     register(Case("oscillating-cylinder",
                   "cylinder oscillating in fluid at rest: added mass and damping against Stokes (1851)",
-                  DEFAULTS, QUICK, _run))
+                  DEFAULTS, QUICK, _run, notes=NOTES))
 
 
 _register()

@@ -75,4 +75,9 @@ def run(out_dir: Path, params: dict, progress: bool = True) -> dict:
 
 register(Case("three-link-vacuum",
               "Eldredge's three-link swimmer (paper case 1) in vacuum: prescribed hinges, free base",
-              DEFAULTS, QUICK, run))
+              DEFAULTS, QUICK, run,
+              notes={"a": "link length", "aspect": "major over minor axis of each ellipse",
+                     "gap": "tip-to-tip gap, in a", "density": "body density (in vacuum it only scales the torques)",
+                     "amplitude": "hinge amplitude, rad (eq. 16)", "omega": "hinge angular frequency (eq. 16)",
+                     "periods": "periods of the hinge motion", "steps_per_period": "time steps per period",
+                     "output_every": "steps between two rows of timeseries.csv"}))
