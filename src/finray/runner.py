@@ -50,7 +50,7 @@ from finray import coupling
 from finray.bodies.raster import body_masks
 from finray.errors import FinrayError, ModelError, RunInterrupted
 from finray.fluid import diagnostics
-from finray.fluid.grid import cell_average, face_name
+from finray.fluid.grid import face_name
 from finray.io import vtk
 from finray.io.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from finray.io.hdf5 import H5_ERRORS, TimeSeriesH5
@@ -211,17 +211,12 @@ def snapshot_fields(setup: CoupledSetup, cs) -> dict[str, np.ndarray]:
 def _snapshot_arrays(grid, model, shapes, fluid, mbd, frame, shift: float):
     """The snapshot's fields as one compiled program (``frame``: masks on a grid that moved
     with the frame)."""
-    d = grid.ndim
-    u = fluid.u
-    uc = [cell_average(u[a], a, grid) for a in range(d)]
-    if d == 2:
-        uc.append(jnp.zeros_like(uc[0]))
-    w = diagnostics.vorticity(u, grid)
+    velocity, w = diagnostics.snapshot_fields(fluid.u, grid)
     poses = forward_kinematics(model, mbd).poses
     if frame is not None:
         poses = coupling.grid_poses(model, poses, frame)
     chi = body_masks(grid, shapes, poses, mbd.t, shift=shift)
-    return jnp.stack(uc, axis=-1), fluid.p, (w if d == 2 else jnp.moveaxis(w, 0, -1)), jnp.max(chi, axis=0)
+    return velocity, fluid.p, w, jnp.max(chi, axis=0)
 
 
 def grid_origin(setup: CoupledSetup, cs) -> tuple[float, ...]:

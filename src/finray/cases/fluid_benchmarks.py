@@ -456,11 +456,10 @@ class _Outputs:
         from finray.runner import _Stop
 
         series = None if outputs is None else outputs.series
+        self.out.mkdir(parents=True, exist_ok=True)
         if self.snapshots:
-            self.out.mkdir(parents=True, exist_ok=True)
             self._snapshot(float(restart.t), None if outputs is None else outputs.field)
         if self.flag.requested or time.perf_counter() - self.last >= CHECKPOINT_SECONDS:
-            self.out.mkdir(parents=True, exist_ok=True)
             save_restart(self.out, self.name, self.params, restart,
                          {"snapshots": self.snapshots, "written": self.written, "chunk": self.chunk})
             if series is not None and self.table:
@@ -486,10 +485,13 @@ def estimate(spec: _Flow, params: dict) -> str:
     wall time at the timed rate. Nothing is written."""
     if not spec.restartable:  # Taylor-Green: a convergence study of fixed small runs
         return "a convergence study of short runs on fixed grids (no chunks to time); the quick one takes seconds"
+    from finray.fluid.validation import _steps
+    from finray.preflight import _clock
+
     marks = []
 
     def probe(restart, outputs=None):
-        marks.append((time.perf_counter(), float(restart.t), sum(len(i.t) for i in restart.history),
+        marks.append((time.perf_counter(), float(restart.t), _steps(restart.history),
                       tuple(restart.state.p.shape), str(restart.state.p.dtype)))
         if len(marks) == 3:
             raise _Probed
@@ -515,12 +517,6 @@ def estimate(spec: _Flow, params: dict) -> str:
             f"estimate    {1e3 * per_step:.1f} ms per step ({n3 - n2} steps timed; {per_step / cells * 1e9:.0f} "
             f"ns/cell/step), set-up and compiling {w2 - t0:.1f} s; the run: about "
             f"{_clock(steps * per_step + (w2 - t0))}")
-
-
-def _clock(seconds: float) -> str:
-    m, s = divmod(int(round(seconds)), 60)
-    h, m = divmod(m, 60)
-    return f"{h} h {m:02d} min" if h else (f"{m} min {s:02d} s" if m else f"{s} s")
 
 
 def _runner(spec: _Flow):

@@ -17,7 +17,7 @@ from finray.fluid.grid import Grid, _take, cell_average
 from finray.fluid.grid import divergence as _divergence
 from finray.fluid.immersed import _central, strain_rate
 
-__all__ = ["velocity_gradient", "vorticity", "q_criterion", "divergence", "kinetic_energy", "enstrophy",
+__all__ = ["snapshot_fields", "velocity_gradient", "vorticity", "q_criterion", "divergence", "kinetic_energy", "enstrophy",
            "viscous_dissipation"]
 
 
@@ -37,6 +37,18 @@ def velocity_gradient(u, grid: Grid):
                 row.append(_central(uc, b, grid))
         rows.append(jnp.stack(row))
     return jnp.stack(rows)
+
+
+def snapshot_fields(u, grid: Grid):
+    """The velocity and vorticity of a field snapshot at cell centres, in the layout VTK cell
+    arrays take: velocity ``(*cells, 3)`` (cell averages of the faces; the third component zero in
+    2D) and vorticity ``(*cells)`` in 2D, ``(*cells, 3)`` in 3D."""
+    d = grid.ndim
+    uc = [cell_average(u[a], a, grid) for a in range(d)]
+    if d == 2:
+        uc.append(jnp.zeros_like(uc[0]))
+    w = vorticity(u, grid)
+    return jnp.stack(uc, axis=-1), (w if d == 2 else jnp.moveaxis(w, 0, -1))
 
 
 def vorticity(u, grid: Grid):

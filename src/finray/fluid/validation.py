@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from finray.fluid import diagnostics, flow, immersed, poisson
-from finray.fluid.grid import FluidError, Grid, cell_average, inflow, noslip
+from finray.fluid.grid import FluidError, Grid, inflow, noslip
 
 TWO_PI = 2 * np.pi
 
@@ -337,11 +337,8 @@ def final_field(st: flow.FlowState, g: Grid, chi) -> dict:
     ``velocity`` (cell averages; three components in 2D too, the third zero), ``pressure``,
     ``vorticity`` (one component in 2D, three in 3D) and ``solid`` (the body mask), with the
     grid's ``origin``, ``spacing``, ``shape`` and the time."""
-    d = g.ndim
-    uc = [cell_average(st.u[a], a, g) for a in range(d)] + ([jnp.zeros_like(st.p)] if d == 2 else [])
-    w = diagnostics.vorticity(st.u, g)
-    arrays = {"velocity": jnp.stack(uc, axis=-1), "pressure": st.p,
-              "vorticity": w if d == 2 else jnp.moveaxis(w, 0, -1), "solid": chi}
+    velocity, w = diagnostics.snapshot_fields(st.u, g)
+    arrays = {"velocity": velocity, "pressure": st.p, "vorticity": w, "solid": chi}
     return {"origin": g.origin, "spacing": g.h, "shape": g.shape, "time": float(st.t),
             "arrays": {k: np.asarray(v) for k, v in arrays.items()}}
 
