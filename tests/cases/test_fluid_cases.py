@@ -148,6 +148,8 @@ def test_snapshots_of_a_validation_run_survive_an_interruption_and_make_an_anima
     capsys.readouterr()
     assert main(["run", "cavity-re100", "--quiet", "--out", str(tmp_path / "c"), "--snapshots", "3"]) == 2
     assert "--snapshots does not apply (this flow writes no fields)" in capsys.readouterr().err
+    assert main(["run", "cylinder-re100", "--quiet", "--out", str(tmp_path / "z"), "--snapshots", "0"]) == 2
+    assert "--snapshots must be at least 1, got 0" in capsys.readouterr().err and not (tmp_path / "z").exists()
 
 
 def test_cavity_case_writes_its_centreline_profiles_with_ghias_points(tmp_path):
