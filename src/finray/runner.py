@@ -198,25 +198,28 @@ def initial_coupled_state(setup: CoupledSetup) -> coupling.CoupledState:
 
 def snapshot_fields(setup: CoupledSetup, cs) -> dict[str, np.ndarray]:
     """Cell-centred fields of a coupled state for VTK: velocity (3 components), pressure,
-    vorticity (z component in 2D, vector in 3D) and the solid mask of all bodies."""
+    vorticity (z component in 2D, vector in 3D), the Q-criterion (Hunt, Wray & Moin 1988: the
+    vortex cores, for ParaView's contours; inside a rotating body it is positive too) and the
+    solid mask of all bodies."""
     frame = getattr(cs, "frame", None)
-    uc, p, w, solid = _snapshot_arrays(setup.grid, setup.model, setup.shapes, cs.fluid, cs.mbd, frame,
-                                       shift=float(setup.config.mask_shift))
+    uc, p, w, q, solid = _snapshot_arrays(setup.grid, setup.model, setup.shapes, cs.fluid, cs.mbd, frame,
+                                          shift=float(setup.config.mask_shift))
     f32 = np.float32
     return {"velocity": np.asarray(uc).astype(f32), "pressure": np.asarray(p).astype(f32),
-            "vorticity": np.asarray(w).astype(f32), "solid": np.asarray(solid).astype(f32)}
+            "vorticity": np.asarray(w).astype(f32), "q_criterion": np.asarray(q).astype(f32),
+            "solid": np.asarray(solid).astype(f32)}
 
 
 @partial(jax.jit, static_argnames=("shift",))
 def _snapshot_arrays(grid, model, shapes, fluid, mbd, frame, shift: float):
     """The snapshot's fields as one compiled program (``frame``: masks on a grid that moved
     with the frame)."""
-    velocity, w = diagnostics.snapshot_fields(fluid.u, grid)
+    velocity, w, q = diagnostics.snapshot_fields(fluid.u, grid)
     poses = forward_kinematics(model, mbd).poses
     if frame is not None:
         poses = coupling.grid_poses(model, poses, frame)
     chi = body_masks(grid, shapes, poses, mbd.t, shift=shift)
-    return velocity, fluid.p, w, jnp.max(chi, axis=0)
+    return velocity, fluid.p, w, q, jnp.max(chi, axis=0)
 
 
 def grid_origin(setup: CoupledSetup, cs) -> tuple[float, ...]:

@@ -83,7 +83,7 @@ def test_sphere_case_computed_on_a_quarter_shows_the_whole_wake(tmp_path):
     assert main(["run", "sphere-re100", "--quiet", "--out", str(out), "--set", "res=4", "--set", "t_end=0.5",
                  "--set", "lx=4", "--set", "lyz=3", "--set", "upstream=1.5"]) == 0
     data = json.loads((out / "summary.json").read_text())
-    assert data["headline"]["quarter"] is True and data["plots"] == ["forces.png", "vorticity.png"]
+    assert data["headline"]["quarter"] is True and data["plots"] == ["forces.png", "vorticity.png", "vortex_topology.png"]
     names, _ = _table(out / "timeseries.csv")
     assert names == ["t", "cd", "cd_viscous", "cd_momentum_exchange"]
     img = read_vti(out / "flow.vti")
@@ -91,7 +91,8 @@ def test_sphere_case_computed_on_a_quarter_shows_the_whole_wake(tmp_path):
     solid, u = img.arrays["solid"], img.arrays["velocity"]
     assert solid[5, 5, 5] > 0.99 and solid[5, 0, 0] == 0.0  # the centre (1.5, 0, 0): the middle of y and z
     assert np.array_equal(solid, solid[:, ::-1, :]) and np.array_equal(u[..., 1], -u[:, ::-1, :, 1])  # mirrored
-    assert (out / "vorticity.png").stat().st_size > 0
+    assert (out / "vorticity.png").stat().st_size > 0 and (out / "vortex_topology.png").stat().st_size > 0
+    assert img.arrays["q_criterion"].shape == (16, 12, 12)
 
 
 def test_snapshots_of_a_validation_run_survive_an_interruption_and_make_an_animation(tmp_path, monkeypatch,

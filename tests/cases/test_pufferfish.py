@@ -86,7 +86,7 @@ def test_quick_run_swims_forward_and_reports(tmp_path):
     # both positive (the fins work on the fluid); eq. 34's share is part of power_in
     assert h["power_fins_deformation"] > 0 and 0 < h["power_fins_eq34"] <= h["power_in"] * (1 + 1e-12)
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert {"velocity.png", "force_coefficients.png"} <= set(summary["plots"])
+    assert {"velocity.png", "force_coefficients.png", "vortex_planes.png", "vortex_topology.png"} <= set(summary["plots"])
 
 
 def test_fin_roots_pass_the_joint_overlap_check_on_a_fine_grid():

@@ -240,10 +240,10 @@ def test_snapshots_are_vtk_image_data_of_the_grid(reference):
     img = ET.parse(reference / snaps[-1][1]).getroot().find("ImageData")
     assert img.get("WholeExtent") == "0 80 0 60 0 0" and img.get("Origin").split()[:2] == ["-2.0", "-1.5"]
     arrays = {a.get("Name"): a for a in img.find("Piece").find("CellData")}
-    assert set(arrays) == {"velocity", "pressure", "vorticity", "solid"}
+    assert set(arrays) == {"velocity", "pressure", "vorticity", "q_criterion", "solid"}
     import base64
 
-    for name, ncomp in (("velocity", 3), ("pressure", 1), ("vorticity", 1), ("solid", 1)):
+    for name, ncomp in (("velocity", 3), ("pressure", 1), ("vorticity", 1), ("q_criterion", 1), ("solid", 1)):
         raw = base64.b64decode(arrays[name].text.strip())
         assert int(np.frombuffer(raw[:8], "<u8")[0]) == 4 * 80 * 60 * ncomp == len(raw) - 8
     solid = np.frombuffer(base64.b64decode(arrays["solid"].text.strip())[8:], "<f4")

@@ -97,6 +97,7 @@ def _x_force_momentum(tab: dict, body: str) -> np.ndarray | None:
 def report(out_dir: Path) -> dict:
     """Headline numbers and the force plot (paper Fig. 17) of one Strouhal number's run."""
     from finray.io.plots import _plt, limit_to_settled, plot_vortex_planes, save_figure
+    from finray.io.topology import plot_vortex_topology
 
     run = read_run_folder(out_dir)
     if run.steps_done < 2:
@@ -142,6 +143,8 @@ def report(out_dir: Path) -> dict:
         plots.append(plot_vortex_planes(run.path / "vortex_planes.png", img, vmax=15.0, n_levels=16,
                                         centre=(0.0, 0.0, 0.0),
                                         title=f"caudal-cupping, St = {st:g}: |vorticity| (paper Fig. 18)"))
+        plots.append(plot_vortex_topology(run.path / "vortex_topology.png", img, vmax=15.0, n_levels=16,
+                                          title=f"caudal-cupping, St = {st:g}: vortex topology (paper Fig. 18)"))
     plots += vorticity_animation(run, vmax=15.0, length_unit="m")  # z vorticity, the middle z layer
     data = summary(run, headline, plots)
     write_summary(run, data)

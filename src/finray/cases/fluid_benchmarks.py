@@ -234,21 +234,29 @@ def _plots(name: str, out: Path, data: dict) -> list[Path]:
     title = f"{name}{f', D/{res}' if res else ''}: " + ", ".join(parts)
     plots = [flow_plots.plot_force_history(out / "forces.png", table, title, bands, window_from=window)]
     if (out / FIELD).exists():
-        plots.append(_plot_field(name, out, head))
+        plots += _plot_field(name, out, head)
     return plots
 
 
-def _plot_field(name: str, out: Path, head: dict) -> Path:
+def _plot_field(name: str, out: Path, head: dict) -> list[Path]:
     """``vorticity.png``: the flow at the end of the run (:data:`FIELD`, the whole domain), in D/U
-    units; in 3D the mid-plane z = z_c."""
+    units; in 3D the mid-plane z = z_c, and ``vortex_topology.png``, the wake's Q isosurfaces
+    (:func:`finray.io.topology.plot_vortex_topology`)."""
     from finray.io.plots import plot_vorticity
     from finray.io.vtk import read_vti
 
     img = read_vti(out / FIELD)
     where = " in the plane z = z_c" if len(img.shape) == 3 else ""
     t = "" if img.time is None else f" at t U/D = {img.time:.4g}"
-    return plot_vorticity(out / "vorticity.png", img, f"{name}: vorticity{where}{t}", vmax=5.0, n_levels=40,
-                          length_unit="D")
+    plots = [plot_vorticity(out / "vorticity.png", img, f"{name}: vorticity{where}{t}", vmax=5.0, n_levels=40,
+                            length_unit="D")]
+    if len(img.shape) == 3:
+        from finray.io.topology import plot_vortex_topology
+
+        plots.append(plot_vortex_topology(out / "vortex_topology.png", img, vmax=5.0,
+                                          title=f"{name}: vortex topology (Q isosurfaces)", length_unit="D",
+                                          time_unit="(D/U)"))
+    return plots
 
 
 def report_unfinished(name: str, out_dir: Path, meta: dict) -> dict:

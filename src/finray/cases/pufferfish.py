@@ -86,6 +86,7 @@ def _cross_section() -> float:
 def report(out_dir: Path) -> dict:
     """Headline numbers and plots (paper Figs. 22-24) of a pufferfish run folder."""
     from finray.io.plots import _plt, plot_vortex_planes, save_figure
+    from finray.io.topology import plot_vortex_topology
 
     run = read_run_folder(out_dir)
     if run.steps_done < 3:
@@ -144,6 +145,8 @@ def report(out_dir: Path) -> dict:
         centre = (float(cx[-1]) - 0.0, float(tab["com_y"][-1]), float(tab["com_z"][-1])) if "com_z" in tab else None
         plots.append(plot_vortex_planes(run.path / "vortex_planes.png", img, centre=centre,
                                         title="pufferfish: |vorticity| (paper Fig. 24)"))
+        plots.append(plot_vortex_topology(run.path / "vortex_topology.png", img,
+                                          title="pufferfish: vortex topology (paper Fig. 24)"))
     plots += vorticity_animation(run, vmax=15.0, length_unit="m")  # z vorticity, the middle z layer
     data = summary(run, headline, plots)
     write_summary(run, data)

@@ -40,31 +40,39 @@ def velocity_gradient(u, grid: Grid):
 
 
 def snapshot_fields(u, grid: Grid):
-    """The velocity and vorticity of a field snapshot at cell centres, in the layout VTK cell
-    arrays take: velocity ``(*cells, 3)`` (cell averages of the faces; the third component zero in
-    2D) and vorticity ``(*cells)`` in 2D, ``(*cells, 3)`` in 3D."""
+    """The velocity, vorticity and Q-criterion of a field snapshot at cell centres, in the layout
+    VTK cell arrays take: velocity ``(*cells, 3)`` (cell averages of the faces; the third
+    component zero in 2D), vorticity ``(*cells)`` in 2D, ``(*cells, 3)`` in 3D, and Q ``(*cells)``
+    (one velocity gradient for both)."""
     d = grid.ndim
     uc = [cell_average(u[a], a, grid) for a in range(d)]
     if d == 2:
         uc.append(jnp.zeros_like(uc[0]))
-    w = vorticity(u, grid)
-    return jnp.stack(uc, axis=-1), (w if d == 2 else jnp.moveaxis(w, 0, -1))
-
-
-def vorticity(u, grid: Grid):
-    """Vorticity at cell centres: a scalar field in 2D, (3, *cells) in 3D."""
     G = velocity_gradient(u, grid)
-    if grid.ndim == 2:
+    w = _vorticity_of(G)
+    return jnp.stack(uc, axis=-1), (w if d == 2 else jnp.moveaxis(w, 0, -1)), _q_of(G)
+
+
+def _vorticity_of(G):
+    if G.shape[0] == 2:
         return G[1, 0] - G[0, 1]
     return jnp.stack([G[2, 1] - G[1, 2], G[0, 2] - G[2, 0], G[1, 0] - G[0, 1]])
 
 
-def q_criterion(u, grid: Grid):
-    """Q = (|W|^2 - |S|^2) / 2 (Hunt, Wray & Moin 1988); positive in vortex cores."""
-    G = velocity_gradient(u, grid)
+def _q_of(G):
     S = 0.5 * (G + jnp.swapaxes(G, 0, 1))
     W = 0.5 * (G - jnp.swapaxes(G, 0, 1))
     return 0.5 * (jnp.sum(W ** 2, axis=(0, 1)) - jnp.sum(S ** 2, axis=(0, 1)))
+
+
+def vorticity(u, grid: Grid):
+    """Vorticity at cell centres: a scalar field in 2D, (3, *cells) in 3D."""
+    return _vorticity_of(velocity_gradient(u, grid))
+
+
+def q_criterion(u, grid: Grid):
+    """Q = (|W|^2 - |S|^2) / 2 (Hunt, Wray & Moin 1988); positive in vortex cores."""
+    return _q_of(velocity_gradient(u, grid))
 
 
 def divergence(u, grid: Grid):

@@ -335,10 +335,10 @@ def _force_series(hist, scale: float) -> dict:
 def final_field(st: flow.FlowState, g: Grid, chi) -> dict:
     """The flow at the end of a run as cell arrays (for a VTK snapshot and a vorticity picture):
     ``velocity`` (cell averages; three components in 2D too, the third zero), ``pressure``,
-    ``vorticity`` (one component in 2D, three in 3D) and ``solid`` (the body mask), with the
-    grid's ``origin``, ``spacing``, ``shape`` and the time."""
-    velocity, w = diagnostics.snapshot_fields(st.u, g)
-    arrays = {"velocity": velocity, "pressure": st.p, "vorticity": w, "solid": chi}
+    ``vorticity`` (one component in 2D, three in 3D), ``q_criterion`` and ``solid`` (the body
+    mask), with the grid's ``origin``, ``spacing``, ``shape`` and the time."""
+    velocity, w, q = diagnostics.snapshot_fields(st.u, g)
+    arrays = {"velocity": velocity, "pressure": st.p, "vorticity": w, "q_criterion": q, "solid": chi}
     return {"origin": g.origin, "spacing": g.h, "shape": g.shape, "time": float(st.t),
             "arrays": {k: np.asarray(v) for k, v in arrays.items()}}
 

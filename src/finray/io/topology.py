@@ -1,0 +1,198 @@
+"""Vortex topology of a 3D snapshot: isosurfaces of the Q-criterion, seen from three sides.
+
+The vortex cores of a flow are where rotation beats strain, ``Q = (|W|^2 - |S|^2)/2 > 0``
+(Hunt, Wray & Moin 1988; Jeong & Hussain 1995 discuss it against other criteria). A surface
+``Q = Q0`` with ``Q0`` a small positive level wraps the tubes and rings a swimmer sheds: the
+"vortex topology" of the reference paper's Figs. 18 and 24 (there drawn with the vorticity
+magnitude, 0 to 15 in 16 levels, which colours the surfaces here). The surfaces are
+triangulated by marching cubes (Lorensen & Cline 1987; scikit-image's implementation).
+
+Inside a body turning as a rigid body ``Q = |omega|^2/4 > 0`` too, so cells with a solid
+fraction above ``SOLID_CUT`` are left out of the vortex surfaces; the bodies are drawn as the
+mask's 0.5 surface.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from finray.errors import FinrayError
+
+__all__ = ["q_from_velocity", "isosurface", "q_level", "plot_vortex_topology", "SOLID_CUT"]
+
+SOLID_CUT = 0.01
+_MAX_TRIANGLES = 60_000  # per surface: above it, marching cubes takes every second cell
+
+
+def q_from_velocity(velocity: np.ndarray, spacing: float) -> np.ndarray:
+    """Q from cell-centred velocity ``(nx, ny, nz, 3)`` by second-order central differences
+    (one-sided at the faces): for snapshots written before they carried ``q_criterion``."""
+    v = np.asarray(velocity, float)
+    G = np.stack([np.stack(np.gradient(v[..., a], spacing), axis=0) for a in range(3)], axis=0)
+    S = 0.5 * (G + np.swapaxes(G, 0, 1))
+    W = 0.5 * (G - np.swapaxes(G, 0, 1))
+    return 0.5 * (np.sum(W ** 2, axis=(0, 1)) - np.sum(S ** 2, axis=(0, 1)))
+
+
+def isosurface(field: np.ndarray, level: float, spacing: float, origin, step: int = 1):
+    """The surface ``field = level`` of a cell-centred 3D field as ``(vertices, faces)``:
+    vertices ``(n, 3)`` in world coordinates (cell centres at ``origin + (i + 1/2) h``),
+    triangles ``(m, 3)`` of vertex indices. Empty arrays when the level is not crossed."""
+    from skimage.measure import marching_cubes
+
+    f = np.asarray(field, float)
+    if f.ndim != 3 or min(f.shape) < 2 or not (np.nanmin(f) < level < np.nanmax(f)):
+        return np.zeros((0, 3)), np.zeros((0, 3), int)
+    verts, faces, _, _ = marching_cubes(f, level=level, spacing=(spacing,) * 3, step_size=int(step),
+                                        allow_degenerate=False)
+    return verts + np.asarray(origin, float) + 0.5 * spacing, faces
+
+
+def q_level(q: np.ndarray, solid: np.ndarray | None = None, fraction: float = 0.01) -> float:
+    """A level that shows the shed vortices: ``fraction`` times the largest Q in the fluid
+    (cells with a solid fraction below ``SOLID_CUT``). Raises when the fluid has no Q > 0."""
+    q = np.asarray(q, float)
+    fluid = q if solid is None else q[np.asarray(solid) < SOLID_CUT]
+    top = float(np.max(fluid)) if fluid.size else 0.0
+    if not top > 0.0:
+        raise FinrayError("the snapshot has no vortex core (Q > 0) in the fluid to draw")
+    return fraction * top
+
+
+def _surface(field, level, img):
+    step = 1
+    verts, faces = isosurface(field, level, img.spacing, img.origin, step)
+    while len(faces) > _MAX_TRIANGLES and step < 4:
+        step *= 2
+        verts, faces = isosurface(field, level, img.spacing, img.origin, step)
+    return verts, faces
+
+
+def _cell_values(values: np.ndarray, points: np.ndarray, img) -> np.ndarray:
+    idx = np.floor((points - np.asarray(img.origin)) / img.spacing).astype(int)
+    idx = np.clip(idx, 0, np.asarray(values.shape) - 1)
+    return values[idx[:, 0], idx[:, 1], idx[:, 2]]
+
+
+def _view_box(img, point_sets, margin: float = 0.1):
+    """The domain, cropped to the drawn surfaces with a margin of ``margin`` times the domain."""
+    lo = np.asarray(img.origin, float)
+    hi = lo + img.spacing * np.asarray(img.shape)
+    pts = [p for p in point_sets if len(p)]
+    if not pts:
+        return lo, hi
+    pts = np.concatenate(pts)
+    pad = margin * (hi - lo)
+    return np.maximum(lo, pts.min(axis=0) - pad), np.minimum(hi, pts.max(axis=0) + pad)
+
+
+def _round_up(x: float) -> float:
+    """``x`` rounded up to two significant digits (a colour scale's end)."""
+    if not x > 0.0:
+        return 1.0
+    e = 10.0 ** (np.floor(np.log10(x)) - 1.0)
+    return float(np.ceil(x / e) * e)
+
+
+def _shade(tris: np.ndarray, towards: np.ndarray) -> np.ndarray:
+    """Lambert factor of each triangle lit from the viewer: 0.45 + 0.55 |n . towards|."""
+    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    return 0.45 + 0.55 * np.abs(n @ towards)
+
+
+def _projected(ax, layers, view_axis: int, lo, hi, length_unit: str):
+    """Draw triangle ``layers`` [(triangles (m, 3, 3), RGBA (m, 4))] seen along ``view_axis``
+    from its negative side (y) or from above (z), far triangles first (painter's order)."""
+    from matplotlib.collections import PolyCollection
+
+    a, b = [c for c in range(3) if c != view_axis]
+    towards = np.eye(3)[view_axis]
+    tris = np.concatenate([t for t, _ in layers]) if layers else np.zeros((0, 3, 3))
+    if len(tris):
+        rgba = np.concatenate([c for _, c in layers]).copy()
+        rgba[:, :3] *= _shade(tris, towards)[:, None]
+        depth = tris[:, :, view_axis].mean(axis=1)
+        order = np.argsort(depth if view_axis == 2 else -depth)  # from above: low z first; along +y: far y first
+        ax.add_collection(PolyCollection(tris[order][:, :, [a, b]], facecolors=rgba[order], edgecolors="none"))
+    ax.set_xlim(lo[a], hi[a])
+    ax.set_ylim(lo[b], hi[b])
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"{'xyz'[a]} / {length_unit}", fontsize=8)
+    ax.set_ylabel(f"{'xyz'[b]} / {length_unit}", fontsize=8)
+    ax.tick_params(labelsize=7)
+
+
+def plot_vortex_topology(path: Path, img, level: float | None = None, fraction: float = 0.01,
+                         vmax: float | None = None, n_levels: int = 16, title: str | None = None,
+                         length_unit: str = "m", time_unit: str = "s") -> Path:
+    """Isosurfaces ``Q = level`` of a 3D snapshot (default ``fraction`` of the fluid's largest
+    Q, :func:`q_level`), coloured by the vorticity magnitude (0..``vmax`` in ``n_levels``
+    levels, as the paper's Fig. 18: 0..15 in 16; by default ``vmax`` is the 95th percentile of
+    the values on the surfaces, rounded up to two significant digits), with the bodies in grey: an oblique view, and
+    orthographic views along y (the x-z plane) and along z (the x-y plane), as the paper's
+    two views. The views are cropped to the drawn surfaces."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    from finray.io.plots import _plt
+
+    if len(img.shape) != 3:
+        raise ValueError("plot_vortex_topology needs a 3D snapshot")
+    solid = img.arrays.get("solid")
+    q = img.arrays.get("q_criterion")
+    q = q_from_velocity(img.arrays["velocity"], img.spacing) if q is None else np.asarray(q, float)
+    if solid is not None:
+        q = np.where(np.asarray(solid) < SOLID_CUT, q, -1.0)  # no vortex surface inside the bodies
+    try:
+        q0 = q_level(q, solid, fraction) if level is None else float(level)
+    except FinrayError:  # a flow at rest, or no core yet: the bodies alone
+        q0 = None
+    verts, faces = _surface(q, q0, img) if q0 is not None else (np.zeros((0, 3)), np.zeros((0, 3), int))
+    wmag = np.linalg.norm(np.asarray(img.arrays["vorticity"], float), axis=-1)
+    body = _surface(np.asarray(solid, float), 0.5, img) if solid is not None else (np.zeros((0, 3)), np.zeros((0, 3), int))
+
+    plt = _plt()
+    vortex = verts[faces]
+    on_surface = _cell_values(wmag, vortex.mean(axis=1), img) if len(faces) else np.zeros(0)
+    if vmax is None:
+        vmax = _round_up(float(np.percentile(on_surface, 95.0))) if len(on_surface) else 1.0
+    cmap = plt.get_cmap("viridis", n_levels)
+    norm = plt.Normalize(0.0, vmax)
+    vortex_rgba = cmap(norm(on_surface)) if len(faces) else np.zeros((0, 4))
+    if len(faces):
+        vortex_rgba[:, 3] = 0.8
+    bodies = body[0][body[1]]
+    body_rgba = np.tile([0.55, 0.55, 0.55, 1.0], (len(bodies), 1))
+    layers = [(bodies, body_rgba), (vortex, vortex_rgba)]
+    lo, hi = _view_box(img, [verts, body[0]])
+    span = hi - lo
+    heights = [1.3 * max(span[1], span[2]), span[2], span[1]]
+    fig = plt.figure(figsize=(7.5, float(np.clip(1.5 + 5.0 * sum(heights) / max(span[0], 1e-300), 6.0, 12.0))))
+    gs = fig.add_gridspec(3, 1, height_ratios=heights, hspace=0.3, bottom=0.1, top=0.92)
+    ax = fig.add_subplot(gs[0], projection="3d")
+    ax.add_collection3d(Poly3DCollection(bodies, facecolor="0.55", edgecolor="none"))
+    if len(faces):
+        ax.add_collection3d(Poly3DCollection(vortex, facecolors=vortex_rgba, edgecolor="none"))
+    for a, (setter, label) in enumerate(zip((ax.set_xlim, ax.set_ylim, ax.set_zlim),
+                                            (ax.set_xlabel, ax.set_ylabel, ax.set_zlabel))):
+        setter(lo[a], hi[a])
+        label(f"{'xyz'[a]} / {length_unit}", fontsize=8)
+    ax.set_box_aspect(tuple(span))
+    ax.view_init(elev=25.0, azim=-60.0)
+    ax.tick_params(labelsize=6)
+    ax.set_title("oblique view", fontsize=9)
+    for k, (view_axis, name) in enumerate(((1, "seen along y (x-z plane)"), (2, "seen along z (x-y plane)"))):
+        ax2 = fig.add_subplot(gs[k + 1])
+        _projected(ax2, layers, view_axis, lo, hi, length_unit)
+        ax2.set_title(name, fontsize=9)
+    sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
+    fig.colorbar(sm, cax=fig.add_axes([0.25, 0.04, 0.5, 0.012]), orientation="horizontal",
+                 label=f"|vorticity| (1/{time_unit}) on the surfaces")
+    t = "" if img.time is None else f" at t = {img.time:.3g} {time_unit}"
+    what = "no vortex core (Q > 0) in the fluid" if q0 is None else f"surfaces Q = {q0:.3g} 1/{time_unit}^2"
+    fig.suptitle(f"{title or 'vortex topology'}\n{what}{t}", fontsize=10, y=0.99)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
