@@ -19,7 +19,7 @@ from finray.io.output import write_json
 from finray.runner import PVD, TIMESERIES, read_run
 
 __all__ = ["RunFolder", "read_run_folder", "read_timeseries", "summary", "write_summary", "basic_report",
-           "last_period", "speed_per_period", "power_headline", "vorticity_animation"]
+           "last_period", "last_period_snapshots", "speed_per_period", "power_headline", "vorticity_animation"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,6 +73,20 @@ def last_period(t: np.ndarray, period: float | None) -> np.ndarray:
     if not period or len(t) == 0:
         return np.ones(len(t), bool)
     return t >= t[-1] - period + 1e-9
+
+
+def last_period_snapshots(snapshots, period: float, most: int = 5):
+    """Up to ``most`` of the ``(t, file)`` snapshots written (files present) in the last period
+    they reach, evenly picked (the case file's ``output.period_snapshots``: paper Figs. 6 and 18)."""
+    have = [(t, p) for t, p in snapshots if Path(p).exists()]
+    if not have:
+        return []
+    t_last = have[-1][0]
+    inside = [(t, p) for t, p in have if t > t_last - period * (1 - 1e-9)]
+    if len(inside) <= most:
+        return inside
+    pick = np.unique(np.round(np.linspace(0, len(inside) - 1, most)).astype(int))
+    return [inside[i] for i in pick]
 
 
 def speed_per_period(t: np.ndarray, x: np.ndarray, period: float | None) -> list[float]:

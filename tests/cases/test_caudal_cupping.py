@@ -73,8 +73,9 @@ def test_sweep_runs_resumes_and_reports(tmp_path):
     rec = json.loads((out / "sweep.json").read_text())
     assert [r["folder"] for r in rec["runs"]] == [f"st={v}" for v in STROUHAL]
     assert (out / "thrust_vs_st.png").exists() and (out / "st=0.3" / "forces.png").exists()
-    # paper Fig. 18: the wake's vorticity in two planes and its Q isosurfaces (unfolded half domain)
-    assert {"vortex_planes.png", "vortex_topology.png"} <= set(json.loads((out / "st=0.3" / "summary.json").read_text())["plots"])
+    # paper Fig. 18: the wake's vorticity in two planes and its Q isosurfaces (unfolded half domain),
+    # at the end and at the instants of the last period (output.period_snapshots)
+    assert {"vortex_planes.png", "vortex_topology.png", "vortex_topology_cycle.png"} <= set(json.loads((out / "st=0.3" / "summary.json").read_text())["plots"])
     one = json.loads((out / "st=0.3" / "summary.json").read_text())["headline"]
     assert one["thrust_mean"] == pytest.approx(h["thrust_mean"][1], rel=1e-12)
     # a lost run is run again by `finray resume` on the sweep folder, the others are kept

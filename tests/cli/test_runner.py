@@ -443,7 +443,7 @@ def test_period_snapshots_fall_evenly_in_the_last_period():
 
 
 def test_the_three_link_report_picks_up_to_five_snapshots_of_the_last_period(tmp_path):
-    from finray.cases.three_link import last_period_snapshots
+    from finray.report import last_period_snapshots
 
     T = 2.0
     snaps = []

@@ -38,7 +38,7 @@ from finray.cases import Case, flat_parameters, read_sweep, register
 from finray.cases.vacuum import check_positive
 from finray.errors import CaseError
 from finray.io.output import write_json
-from finray.report import last_period, read_run_folder, summary, vorticity_animation, write_summary
+from finray.report import last_period, last_period_snapshots, read_run_folder, summary, vorticity_animation, write_summary
 from finray.setup import CoupledSetup
 
 __all__ = ["build", "report", "sweep_report", "towing_speed", "STROUHAL", "HEAVE_AMPLITUDE", "FREQUENCY"]
@@ -97,7 +97,7 @@ def _x_force_momentum(tab: dict, body: str) -> np.ndarray | None:
 def report(out_dir: Path) -> dict:
     """Headline numbers and the force plot (paper Fig. 17) of one Strouhal number's run."""
     from finray.io.plots import _plt, limit_to_settled, plot_vortex_planes, save_figure
-    from finray.io.topology import plot_vortex_topology
+    from finray.io.topology import plot_vortex_topology, plot_vortex_topology_cycle
 
     run = read_run_folder(out_dir)
     if run.steps_done < 2:
@@ -145,6 +145,11 @@ def report(out_dir: Path) -> dict:
                                         title=f"caudal-cupping, St = {st:g}: |vorticity| (paper Fig. 18)"))
         plots.append(plot_vortex_topology(run.path / "vortex_topology.png", img, vmax=15.0, n_levels=16,
                                           title=f"caudal-cupping, St = {st:g}: vortex topology (paper Fig. 18)"))
+    cycle = [run.read_snapshot(p) for _, p in last_period_snapshots(run.snapshots, T, most=4)]
+    if len(cycle) >= 2 and len(cycle[0].shape) == 3:  # paper Fig. 18: "in one motion cycle"
+        plots.append(plot_vortex_topology_cycle(
+            run.path / "vortex_topology_cycle.png", cycle, period=T, vmax=15.0, n_levels=16,
+            title=f"caudal-cupping, St = {st:g}: vortex topology over the last period (paper Fig. 18)"))
     plots += vorticity_animation(run, vmax=15.0, length_unit="m")  # z vorticity, the middle z layer
     data = summary(run, headline, plots)
     write_summary(run, data)

@@ -30,8 +30,8 @@ from finray.errors import CaseError
 from finray.io import vtk
 from finray.io.plots import (plot_reference_body, plot_reference_kinematics, plot_vorticity,
                              plot_vorticity_instants)
-from finray.report import (last_period, power_headline, read_run_folder, summary, vorticity_animation,
-                            write_summary)
+from finray.report import (last_period, last_period_snapshots, power_headline, read_run_folder, summary,
+                            vorticity_animation, write_summary)
 from finray.setup import CoupledSetup
 
 #: the case file this module builds from (one source of truth for the set-up)
@@ -80,20 +80,6 @@ def _reynolds_label(meta: dict) -> str:
     return f", Re = {re:g}" if re is not None else ""
 
 
-def last_period_snapshots(snapshots, period: float, most: int = N_INSTANTS):
-    """Up to ``most`` of the ``(t, file)`` snapshots written (files present) in the last period
-    they reach, evenly picked (the case file's ``output.period_snapshots``, paper Fig. 6)."""
-    have = [(t, p) for t, p in snapshots if Path(p).exists()]
-    if not have:
-        return []
-    t_last = have[-1][0]
-    inside = [(t, p) for t, p in have if t > t_last - period * (1 - 1e-9)]
-    if len(inside) <= most:
-        return inside
-    pick = np.unique(np.round(np.linspace(0, len(inside) - 1, most)).astype(int))
-    return [inside[i] for i in pick]
-
-
 def report(out_dir: Path) -> dict:
     """Headline numbers and plots of a three-link run folder (reads only the folder)."""
     run = read_run_folder(out_dir)
@@ -116,7 +102,7 @@ def report(out_dir: Path) -> dict:
                                            f"three-link: reference body B0{_reynolds_label(meta)} (paper Fig. 5)",
                                            period=T, band=PAPER_ALPHA, band_label="paper Fig. 5: alpha range"))
     # the last period's snapshots end with the run's last one (read once for both figures)
-    images = [vtk.read_vti(p) for _, p in last_period_snapshots(run.snapshots, T)]
+    images = [vtk.read_vti(p) for _, p in last_period_snapshots(run.snapshots, T, N_INSTANTS)]
     img = images[-1] if images else None
     if img is not None:  # paper Fig. 6: -5..5 in 40 levels
         plots.append(plot_vorticity(run.path / "vorticity.png", img, vmax=5.0, n_levels=40))

@@ -20,7 +20,7 @@ import numpy as np
 
 from finray.errors import FinrayError
 
-__all__ = ["q_from_velocity", "isosurface", "q_level", "plot_vortex_topology", "SOLID_CUT"]
+__all__ = ["q_from_velocity", "isosurface", "q_level", "plot_vortex_topology", "plot_vortex_topology_cycle", "SOLID_CUT"]
 
 SOLID_CUT = 0.01
 _MAX_TRIANGLES = 60_000  # per surface: above it, marching cubes takes every second cell
@@ -125,56 +125,92 @@ def _projected(ax, layers, view_axis: int, lo, hi, length_unit: str):
     ax.tick_params(labelsize=7)
 
 
+class _Scene:
+    """The triangles of one snapshot: vortex surfaces with their |vorticity|, and the bodies."""
+
+    def __init__(self, img, q0: float | None):
+        solid = img.arrays.get("solid")
+        none = (np.zeros((0, 3)), np.zeros((0, 3), int))
+        verts, faces = _surface(_fluid_q(img), q0, img) if q0 is not None else none
+        self.vortex = verts[faces]
+        wmag = np.linalg.norm(np.asarray(img.arrays["vorticity"], float), axis=-1)
+        self.values = _cell_values(wmag, self.vortex.mean(axis=1), img) if len(faces) else np.zeros(0)
+        bv, bf = _surface(np.asarray(solid, float), 0.5, img) if solid is not None else none
+        self.bodies = bv[bf]
+        self.points = [verts, bv]
+
+    def layers(self, cmap, norm):
+        rgba = cmap(norm(self.values)) if len(self.values) else np.zeros((0, 4))
+        if len(rgba):
+            rgba[:, 3] = 0.8
+        grey = np.tile([0.55, 0.55, 0.55, 1.0], (len(self.bodies), 1))
+        return [(self.bodies, grey), (self.vortex, rgba)]
+
+
+def _fluid_q(img) -> np.ndarray:
+    """The snapshot's Q (computed from its velocity if it has none), -1 in the bodies."""
+    q = img.arrays.get("q_criterion")
+    q = q_from_velocity(img.arrays["velocity"], img.spacing) if q is None else np.asarray(q, float)
+    solid = img.arrays.get("solid")
+    return q if solid is None else np.where(np.asarray(solid) < SOLID_CUT, q, -1.0)
+
+
+def _level(images, level, fraction) -> float | None:
+    """The given level, or ``fraction`` of the largest Q in the fluid over all ``images``; None
+    when none has a vortex core (a flow at rest: the bodies alone are drawn)."""
+    if level is not None:
+        return float(level)
+    tops = []
+    for img in images:
+        try:
+            tops.append(q_level(_fluid_q(img), img.arrays.get("solid"), fraction))
+        except FinrayError:
+            pass
+    return max(tops) if tops else None
+
+
+def _colour_scale(plt, scenes, vmax, n_levels):
+    values = np.concatenate([sc.values for sc in scenes])
+    if vmax is None:
+        vmax = _round_up(float(np.percentile(values, 95.0))) if len(values) else 1.0
+    return plt.get_cmap("viridis", n_levels), plt.Normalize(0.0, vmax)
+
+
+def _title(title, q0, time_unit, t=None) -> str:
+    what = "no vortex core (Q > 0) in the fluid" if q0 is None else f"surfaces Q = {q0:.3g} 1/{time_unit}^2"
+    when = "" if t is None else f" at t = {t:.3g} {time_unit}"
+    return f"{title or 'vortex topology'}\n{what}{when}"
+
+
 def plot_vortex_topology(path: Path, img, level: float | None = None, fraction: float = 0.01,
                          vmax: float | None = None, n_levels: int = 16, title: str | None = None,
                          length_unit: str = "m", time_unit: str = "s") -> Path:
     """Isosurfaces ``Q = level`` of a 3D snapshot (default ``fraction`` of the fluid's largest
     Q, :func:`q_level`), coloured by the vorticity magnitude (0..``vmax`` in ``n_levels``
     levels, as the paper's Fig. 18: 0..15 in 16; by default ``vmax`` is the 95th percentile of
-    the values on the surfaces, rounded up to two significant digits), with the bodies in grey: an oblique view, and
-    orthographic views along y (the x-z plane) and along z (the x-y plane), as the paper's
-    two views. The views are cropped to the drawn surfaces."""
+    the values on the surfaces, rounded up to two significant digits), with the bodies in
+    grey: an oblique view, and orthographic views along y (the x-z plane) and along z (the x-y
+    plane), the paper's two views. The views are cropped to the drawn surfaces."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     from finray.io.plots import _plt
 
     if len(img.shape) != 3:
         raise ValueError("plot_vortex_topology needs a 3D snapshot")
-    solid = img.arrays.get("solid")
-    q = img.arrays.get("q_criterion")
-    q = q_from_velocity(img.arrays["velocity"], img.spacing) if q is None else np.asarray(q, float)
-    if solid is not None:
-        q = np.where(np.asarray(solid) < SOLID_CUT, q, -1.0)  # no vortex surface inside the bodies
-    try:
-        q0 = q_level(q, solid, fraction) if level is None else float(level)
-    except FinrayError:  # a flow at rest, or no core yet: the bodies alone
-        q0 = None
-    verts, faces = _surface(q, q0, img) if q0 is not None else (np.zeros((0, 3)), np.zeros((0, 3), int))
-    wmag = np.linalg.norm(np.asarray(img.arrays["vorticity"], float), axis=-1)
-    body = _surface(np.asarray(solid, float), 0.5, img) if solid is not None else (np.zeros((0, 3)), np.zeros((0, 3), int))
-
+    q0 = _level([img], level, fraction)
+    scene = _Scene(img, q0)
     plt = _plt()
-    vortex = verts[faces]
-    on_surface = _cell_values(wmag, vortex.mean(axis=1), img) if len(faces) else np.zeros(0)
-    if vmax is None:
-        vmax = _round_up(float(np.percentile(on_surface, 95.0))) if len(on_surface) else 1.0
-    cmap = plt.get_cmap("viridis", n_levels)
-    norm = plt.Normalize(0.0, vmax)
-    vortex_rgba = cmap(norm(on_surface)) if len(faces) else np.zeros((0, 4))
-    if len(faces):
-        vortex_rgba[:, 3] = 0.8
-    bodies = body[0][body[1]]
-    body_rgba = np.tile([0.55, 0.55, 0.55, 1.0], (len(bodies), 1))
-    layers = [(bodies, body_rgba), (vortex, vortex_rgba)]
-    lo, hi = _view_box(img, [verts, body[0]])
+    cmap, norm = _colour_scale(plt, [scene], vmax, n_levels)
+    layers = scene.layers(cmap, norm)
+    lo, hi = _view_box(img, scene.points)
     span = hi - lo
     heights = [1.3 * max(span[1], span[2]), span[2], span[1]]
     fig = plt.figure(figsize=(7.5, float(np.clip(1.5 + 5.0 * sum(heights) / max(span[0], 1e-300), 6.0, 12.0))))
     gs = fig.add_gridspec(3, 1, height_ratios=heights, hspace=0.3, bottom=0.1, top=0.92)
     ax = fig.add_subplot(gs[0], projection="3d")
-    ax.add_collection3d(Poly3DCollection(bodies, facecolor="0.55", edgecolor="none"))
-    if len(faces):
-        ax.add_collection3d(Poly3DCollection(vortex, facecolors=vortex_rgba, edgecolor="none"))
+    for tris, rgba in layers:
+        if len(tris):
+            ax.add_collection3d(Poly3DCollection(tris, facecolors=rgba, edgecolor="none"))
     for a, (setter, label) in enumerate(zip((ax.set_xlim, ax.set_ylim, ax.set_zlim),
                                             (ax.set_xlabel, ax.set_ylabel, ax.set_zlabel))):
         setter(lo[a], hi[a])
@@ -187,12 +223,52 @@ def plot_vortex_topology(path: Path, img, level: float | None = None, fraction: 
         ax2 = fig.add_subplot(gs[k + 1])
         _projected(ax2, layers, view_axis, lo, hi, length_unit)
         ax2.set_title(name, fontsize=9)
-    sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
-    fig.colorbar(sm, cax=fig.add_axes([0.25, 0.04, 0.5, 0.012]), orientation="horizontal",
-                 label=f"|vorticity| (1/{time_unit}) on the surfaces")
-    t = "" if img.time is None else f" at t = {img.time:.3g} {time_unit}"
-    what = "no vortex core (Q > 0) in the fluid" if q0 is None else f"surfaces Q = {q0:.3g} 1/{time_unit}^2"
-    fig.suptitle(f"{title or 'vortex topology'}\n{what}{t}", fontsize=10, y=0.99)
+    fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), cax=fig.add_axes([0.25, 0.04, 0.5, 0.012]),
+                 orientation="horizontal", label=f"|vorticity| (1/{time_unit}) on the surfaces")
+    fig.suptitle(_title(title, q0, time_unit, img.time), fontsize=10, y=0.99)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_vortex_topology_cycle(path: Path, images, period: float | None = None, level: float | None = None,
+                               fraction: float = 0.01, vmax: float | None = None, n_levels: int = 16,
+                               title: str | None = None, length_unit: str = "m", time_unit: str = "s") -> Path:
+    """The vortex topology at several instants (the paper's Fig. 18: one motion cycle, from two
+    views): one row per snapshot, its Q isosurfaces seen along y (x-z plane) and along z (x-y
+    plane), one level (``fraction`` of the largest fluid Q over all the instants), one colour
+    scale and one view box for all, each row labelled with its time (and ``t/T`` with a
+    ``period``)."""
+    from finray.io.plots import _plt
+
+    images = list(images)
+    if not images:
+        raise ValueError("plot_vortex_topology_cycle needs at least one snapshot")
+    if any(len(img.shape) != 3 for img in images):
+        raise ValueError("plot_vortex_topology_cycle needs 3D snapshots")
+    q0 = _level(images, level, fraction)
+    scenes = [_Scene(img, q0) for img in images]
+    plt = _plt()
+    cmap, norm = _colour_scale(plt, scenes, vmax, n_levels)
+    boxes = [_view_box(img, sc.points) for img, sc in zip(images, scenes)]
+    lo, hi = np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
+    span = hi - lo
+    n = len(images)
+    row = 3.6 * max(span[1], span[2]) / max(span[0], 1e-300)
+    height = float(np.clip(1.8 + n * (row + 0.6), 4.0, 16.0))
+    fig, axs = plt.subplots(n, 2, figsize=(9.0, height), squeeze=False)
+    for k, (img, sc) in enumerate(zip(images, scenes)):
+        layers = sc.layers(cmap, norm)
+        when = "" if img.time is None else f"t = {img.time:.3g} {time_unit}"
+        if period and img.time is not None:
+            when += f" (t/T = {img.time / period:.3g})"
+        for j, (view_axis, name) in enumerate(((1, "seen along y (x-z plane)"), (2, "seen along z (x-y plane)"))):
+            _projected(axs[k, j], layers, view_axis, lo, hi, length_unit)
+            axs[k, j].set_title(f"{when}: {name}" if when else name, fontsize=8)
+    fig.subplots_adjust(bottom=1.3 / height, top=1.0 - 0.75 / height, hspace=0.45, wspace=0.25)
+    fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), cax=fig.add_axes([0.25, 0.55 / height, 0.5, 0.12 / height]),
+                 orientation="horizontal", label=f"|vorticity| (1/{time_unit}) on the surfaces")
+    fig.suptitle(_title(title, q0, time_unit), fontsize=10, y=0.995)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
