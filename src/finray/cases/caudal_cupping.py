@@ -143,12 +143,12 @@ def report(out_dir: Path) -> dict:
         plots.append(plot_vortex_planes(run.path / "vortex_planes.png", img, vmax=15.0, n_levels=16,
                                         centre=(0.0, 0.0, 0.0),
                                         title=f"caudal-cupping, St = {st:g}: |vorticity| (paper Fig. 18)"))
-        plots.append(plot_vortex_topology(run.path / "vortex_topology.png", img, vmax=15.0, n_levels=16,
+        plots.append(plot_vortex_topology(run.path / "vortex_topology.png", img,
                                           title=f"caudal-cupping, St = {st:g}: vortex topology (paper Fig. 18)"))
     cycle = [run.read_snapshot(p) for _, p in last_period_snapshots(run.snapshots, T, most=4)]
     if len(cycle) >= 2 and len(cycle[0].shape) == 3:  # paper Fig. 18: "in one motion cycle"
         plots.append(plot_vortex_topology_cycle(
-            run.path / "vortex_topology_cycle.png", cycle, period=T, vmax=15.0, n_levels=16,
+            run.path / "vortex_topology_cycle.png", cycle, period=T,
             title=f"caudal-cupping, St = {st:g}: vortex topology over the last period (paper Fig. 18)"))
     plots += vorticity_animation(run, vmax=15.0, length_unit="m")  # z vorticity, the middle z layer
     data = summary(run, headline, plots)

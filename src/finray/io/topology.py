@@ -50,8 +50,9 @@ def isosurface(field: np.ndarray, level: float, spacing: float, origin, step: in
     return verts + np.asarray(origin, float) + 0.5 * spacing, faces
 
 
-def q_level(q: np.ndarray, solid: np.ndarray | None = None, fraction: float = 0.01) -> float:
-    """A level that shows the shed vortices: ``fraction`` times the largest Q in the fluid
+def q_level(q: np.ndarray, solid: np.ndarray | None = None, fraction: float = 0.05) -> float:
+    """A level that shows the shed vortices: ``fraction`` times the largest Q in the fluid (5%
+    draws caudal-cupping's ring chain at its default resolution; 1% fills the box with shreds)
     (cells with a solid fraction below ``SOLID_CUT``). Raises when the fluid has no Q > 0."""
     q = np.asarray(q, float)
     fluid = q if solid is None else q[np.asarray(solid) < SOLID_CUT]
@@ -182,7 +183,7 @@ def _title(title, q0, time_unit, t=None) -> str:
     return f"{title or 'vortex topology'}\n{what}{when}"
 
 
-def plot_vortex_topology(path: Path, img, level: float | None = None, fraction: float = 0.01,
+def plot_vortex_topology(path: Path, img, level: float | None = None, fraction: float = 0.05,
                          vmax: float | None = None, n_levels: int = 16, title: str | None = None,
                          length_unit: str = "m", time_unit: str = "s") -> Path:
     """Isosurfaces ``Q = level`` of a 3D snapshot (default ``fraction`` of the fluid's largest
@@ -205,8 +206,9 @@ def plot_vortex_topology(path: Path, img, level: float | None = None, fraction: 
     lo, hi = _view_box(img, scene.points)
     span = hi - lo
     heights = [1.3 * max(span[1], span[2]), span[2], span[1]]
-    fig = plt.figure(figsize=(7.5, float(np.clip(1.5 + 5.0 * sum(heights) / max(span[0], 1e-300), 6.0, 12.0))))
-    gs = fig.add_gridspec(3, 1, height_ratios=heights, hspace=0.3, bottom=0.1, top=0.92)
+    height = float(np.clip(1.5 + 5.0 * sum(heights) / max(span[0], 1e-300), 6.0, 12.0))
+    fig = plt.figure(figsize=(7.5, height))
+    gs = fig.add_gridspec(3, 1, height_ratios=heights, hspace=0.3, bottom=1.3 / height, top=1.0 - 0.75 / height)
     ax = fig.add_subplot(gs[0], projection="3d")
     for tris, rgba in layers:
         if len(tris):
@@ -223,7 +225,7 @@ def plot_vortex_topology(path: Path, img, level: float | None = None, fraction: 
         ax2 = fig.add_subplot(gs[k + 1])
         _projected(ax2, layers, view_axis, lo, hi, length_unit)
         ax2.set_title(name, fontsize=9)
-    fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), cax=fig.add_axes([0.25, 0.04, 0.5, 0.012]),
+    fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), cax=fig.add_axes([0.25, 0.55 / height, 0.5, 0.12 / height]),
                  orientation="horizontal", label=f"|vorticity| (1/{time_unit}) on the surfaces")
     fig.suptitle(_title(title, q0, time_unit, img.time), fontsize=10, y=0.99)
     fig.savefig(path, dpi=110)
@@ -232,7 +234,7 @@ def plot_vortex_topology(path: Path, img, level: float | None = None, fraction: 
 
 
 def plot_vortex_topology_cycle(path: Path, images, period: float | None = None, level: float | None = None,
-                               fraction: float = 0.01, vmax: float | None = None, n_levels: int = 16,
+                               fraction: float = 0.05, vmax: float | None = None, n_levels: int = 16,
                                title: str | None = None, length_unit: str = "m", time_unit: str = "s") -> Path:
     """The vortex topology at several instants (the paper's Fig. 18: one motion cycle, from two
     views): one row per snapshot, its Q isosurfaces seen along y (x-z plane) and along z (x-y
