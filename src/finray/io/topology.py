@@ -1,11 +1,13 @@
-"""Vortex topology of a 3D snapshot: isosurfaces of the Q-criterion, seen from three sides.
+"""Vortex topology of a 3D snapshot: isosurfaces of the Q-criterion, in an oblique view and
+seen along y and along z.
 
 The vortex cores of a flow are where rotation beats strain, ``Q = (|W|^2 - |S|^2)/2 > 0``
 (Hunt, Wray & Moin 1988; Jeong & Hussain 1995 discuss it against other criteria). A surface
 ``Q = Q0`` with ``Q0`` a small positive level wraps the tubes and rings a swimmer sheds: the
-"vortex topology" of the reference paper's Figs. 18 and 24 (there drawn with the vorticity
-magnitude, 0 to 15 in 16 levels, which colours the surfaces here). The surfaces are
-triangulated by marching cubes (Lorensen & Cline 1987; scikit-image's implementation).
+"vortex topology" of the reference paper's Figs. 18 and 24, which it draws with the vorticity
+magnitude (0 to 15 in 16 levels in Fig. 18); here the vorticity magnitude colours the
+surfaces. The surfaces are triangulated by marching cubes (Lorensen & Cline 1987;
+scikit-image's implementation).
 
 Inside a body turning as a rigid body ``Q = |omega|^2/4 > 0`` too, so cells with a solid
 fraction above ``SOLID_CUT`` are left out of the vortex surfaces; the bodies are drawn as the
@@ -51,9 +53,9 @@ def isosurface(field: np.ndarray, level: float, spacing: float, origin, step: in
 
 
 def q_level(q: np.ndarray, solid: np.ndarray | None = None, fraction: float = 0.05) -> float:
-    """A level that shows the shed vortices: ``fraction`` times the largest Q in the fluid (5%
-    draws caudal-cupping's ring chain at its default resolution; 1% fills the box with shreds)
-    (cells with a solid fraction below ``SOLID_CUT``). Raises when the fluid has no Q > 0."""
+    """A level that shows the shed vortices: ``fraction`` times the largest Q in the fluid, the
+    cells with a solid fraction below ``SOLID_CUT`` (5% draws caudal-cupping's chain of loops at
+    its default resolution; 1% fills its box with shreds). Raises when the fluid has no Q > 0."""
     q = np.asarray(q, float)
     fluid = q if solid is None else q[np.asarray(solid) < SOLID_CUT]
     top = float(np.max(fluid)) if fluid.size else 0.0
