@@ -2,7 +2,7 @@
 
 The set-up is the shipped case file ``pufferfish.toml`` (rigid ellipsoidal body, dorsal,
 anal and caudal fin-ray fins, eqs. 27-29 with Table 3, the geometry chosen where the paper
-gives only figures, 30 periods from rest with the frame following the fish along x).
+gives only figures, 30 periods from rest with the frame following the fish along x, y and z).
 
 Headline numbers (``summary.json``), over the last period:
 
