@@ -124,3 +124,22 @@ def test_cycle_picture_has_one_level_for_all_instants(tmp_path):
         T.plot_vortex_topology_cycle(tmp_path / "flat.png", [ImageData((0.0, 0.0), 0.1, (4, 4), {})])
     with pytest.raises(ValueError, match="at least one"):
         T.plot_vortex_topology_cycle(tmp_path / "none.png", [])
+
+
+def test_large_grids_and_surfaces_are_marched_on_coarser_cells(monkeypatch):
+    """A sphere's surface: every cell on a small grid; every second cell once the grid has more
+    cells than the bound, or the surface more triangles; still on the sphere (within 1.5 h)."""
+    img = _ring_image(32)
+    c = (np.arange(32) + 0.5) / 32
+    X, Y, Z = np.meshgrid(c, c, c, indexing="ij")
+    r = np.sqrt((X - 0.5) ** 2 + (Y - 0.5) ** 2 + (Z - 0.5) ** 2)
+    fine = T._surface(r, 0.3, img)
+    monkeypatch.setattr(T, "_MAX_CELLS", 32 ** 3 // 4)
+    coarse = T._surface(r, 0.3, img)
+    monkeypatch.setattr(T, "_MAX_CELLS", 10 ** 9)
+    monkeypatch.setattr(T, "_MAX_TRIANGLES", len(fine[1]) // 2)
+    capped = T._surface(r, 0.3, img)
+    for verts, faces in (fine, coarse, capped):
+        rr = np.sqrt(np.sum((verts - 0.5) ** 2, axis=1))
+        assert len(faces) > 50 and np.abs(rr - 0.3).max() < 1.5 / 32
+    assert len(coarse[1]) < len(fine[1]) / 2 and len(capped[1]) <= len(fine[1]) // 2

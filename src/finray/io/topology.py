@@ -26,6 +26,7 @@ __all__ = ["q_from_velocity", "isosurface", "q_level", "plot_vortex_topology", "
 
 SOLID_CUT = 0.01
 _MAX_TRIANGLES = 60_000  # per surface: above it, marching cubes takes every second cell
+_MAX_CELLS = 16_000_000  # cells marched at once (a larger grid is marched on every second cell)
 
 
 def q_from_velocity(velocity: np.ndarray, spacing: float) -> np.ndarray:
@@ -65,7 +66,11 @@ def q_level(q: np.ndarray, solid: np.ndarray | None = None, fraction: float = 0.
 
 
 def _surface(field, level, img):
+    """Marching cubes on every ``step``-th cell: 1, or coarser on grids of more than
+    ``_MAX_CELLS`` cells and for surfaces of more than ``_MAX_TRIANGLES`` triangles."""
     step = 1
+    while np.prod(np.asarray(np.shape(field)) // step) > _MAX_CELLS:
+        step *= 2
     verts, faces = isosurface(field, level, img.spacing, img.origin, step)
     while len(faces) > _MAX_TRIANGLES and step < 4:
         step *= 2
