@@ -61,9 +61,7 @@ class Case:
 
             return run_case_file(shipped_case_text(self.name), Path(out_dir), quick, overrides, progress,
                                  label=f"case file {self.case_file}", **run_options)
-        params = resolve_params(self, quick, overrides or {})
-        if self.validate is not None:
-            self.validate(params)
+        params = self._checked_params(quick, overrides)
         origin = run_options.pop("origin", None)
         if self.case_file is None:  # the resolved parameters beside the outputs, as a file to rerun
             from finray.casefile.params import write_parameters
@@ -108,9 +106,15 @@ class Case:
 
             load_case(shipped_case_text(self.name), overrides, quick, label=f"case file {self.case_file}")
         else:
-            params = resolve_params(self, quick, overrides or {})
-            if self.validate is not None:
-                self.validate(params)
+            self._checked_params(quick, overrides)
+
+    def _checked_params(self, quick: bool, overrides: dict | None) -> dict:
+        """The flat parameters of a run (defaults, ``--quick``, ``overrides``; names and types
+        checked by :func:`resolve_params`), then the case's own ``validate``."""
+        params = resolve_params(self, quick, overrides or {})
+        if self.validate is not None:
+            self.validate(params)
+        return params
 
     def _run_sweep(self, out: Path, quick: bool, overrides: dict, progress: bool, run_options: dict,
                    resume: bool = False) -> dict:
@@ -171,9 +175,7 @@ class Case:
         run briefly and timed (:func:`finray.cases.fluid_benchmarks.estimate`); None for others."""
         if self.estimator is None or self.builder is not None:
             return None
-        params = resolve_params(self, quick, overrides or {})
-        if self.validate is not None:
-            self.validate(params)
+        params = self._checked_params(quick, overrides)
         return self.estimator(params)
 
 
