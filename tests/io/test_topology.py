@@ -114,9 +114,10 @@ def test_cycle_picture_has_one_level_for_all_instants(tmp_path):
     a = _ring_image()
     b = dataclasses.replace(a, arrays={k: (2.0 * v if k != "solid" else v) for k, v in a.arrays.items()}, time=2.0)
     q_b = T.q_level(T._fluid_q(b), b.arrays["solid"])
-    assert T._level([a, b], None, 0.05) == pytest.approx(q_b)  # Q scales with the square: 4 x a's
-    assert T._level([a, b], None, 0.05) == pytest.approx(4.0 * T.q_level(T._fluid_q(a), a.arrays["solid"]))
-    weak, strong = T._Scene(a, q_b), T._Scene(b, q_b)
+    qa, qb = T._fluid_q(a), T._fluid_q(b)
+    assert T._level([qa, qb], None, 0.05) == pytest.approx(q_b)  # Q scales with the square: 4 x a's
+    assert T._level([qa, qb], None, 0.05) == pytest.approx(4.0 * T.q_level(T._fluid_q(a), a.arrays["solid"]))
+    weak, strong = T._Scene(a, qa, q_b), T._Scene(b, qb, q_b)
     assert 0 < len(weak.vortex) < len(strong.vortex)
     path = T.plot_vortex_topology_cycle(tmp_path / "cycle.png", [a, b], period=2.0, title="two instants")
     assert path.stat().st_size > 20_000

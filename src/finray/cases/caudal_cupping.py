@@ -138,14 +138,15 @@ def report(out_dir: Path) -> dict:
     ax.legend(fontsize=8)
     path = save_figure(fig, run.path / "forces.png")
     plots = [path]
-    img = run.last_snapshot()
+    # the last period's snapshots end with the run's last one (read once for all three figures)
+    cycle = [run.read_snapshot(p) for _, p in last_period_snapshots(run.snapshots, T, most=4)]
+    img = cycle[-1] if cycle else None
     if img is not None and len(img.shape) == 3:  # paper Fig. 18: |vorticity| 0..15 in 16 levels
         plots.append(plot_vortex_planes(run.path / "vortex_planes.png", img, vmax=15.0, n_levels=16,
                                         centre=(0.0, 0.0, 0.0),
                                         title=f"caudal-cupping, St = {st:g}: |vorticity| (paper Fig. 18)"))
         plots.append(plot_vortex_topology(run.path / "vortex_topology.png", img,
                                           title=f"caudal-cupping, St = {st:g}: vortex topology (paper Fig. 18)"))
-    cycle = [run.read_snapshot(p) for _, p in last_period_snapshots(run.snapshots, T, most=4)]
     if len(cycle) >= 2 and len(cycle[0].shape) == 3:  # paper Fig. 18: "in one motion cycle"
         plots.append(plot_vortex_topology_cycle(
             run.path / "vortex_topology_cycle.png", cycle, period=T,

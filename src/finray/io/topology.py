@@ -136,10 +136,10 @@ def _projected(ax, layers, view_axis: int, lo, hi, length_unit: str):
 class _Scene:
     """The triangles of one snapshot: vortex surfaces with their |vorticity|, and the bodies."""
 
-    def __init__(self, img, q0: float | None):
+    def __init__(self, img, q: np.ndarray, q0: float | None):
         solid = img.arrays.get("solid")
         none = (np.zeros((0, 3)), np.zeros((0, 3), int))
-        verts, faces = _surface(_fluid_q(img), q0, img) if q0 is not None else none
+        verts, faces = _surface(q, q0, img) if q0 is not None else none
         self.vortex = verts[faces]
         wmag = np.linalg.norm(np.asarray(img.arrays["vorticity"], float), axis=-1)
         self.values = _cell_values(wmag, self.vortex.mean(axis=1), img) if len(faces) else np.zeros(0)
@@ -163,15 +163,16 @@ def _fluid_q(img) -> np.ndarray:
     return q if solid is None else np.where(np.asarray(solid) < SOLID_CUT, q, -1.0)
 
 
-def _level(images, level, fraction) -> float | None:
-    """The given level, or ``fraction`` of the largest Q in the fluid over all ``images``; None
-    when none has a vortex core (a flow at rest: the bodies alone are drawn)."""
+def _level(qs, level, fraction) -> float | None:
+    """The given level, or ``fraction`` of the largest Q over the fluid Q fields ``qs``
+    (:func:`_fluid_q`: the bodies already at -1); None when none has a vortex core (a flow at
+    rest: the bodies alone are drawn)."""
     if level is not None:
         return float(level)
     tops = []
-    for img in images:
+    for q in qs:
         try:
-            tops.append(q_level(_fluid_q(img), img.arrays.get("solid"), fraction))
+            tops.append(q_level(q, None, fraction))
         except FinrayError:
             pass
     return max(tops) if tops else None
@@ -182,6 +183,20 @@ def _colour_scale(plt, scenes, vmax, n_levels):
     if vmax is None:
         vmax = _round_up(float(np.percentile(values, 95.0))) if len(values) else 1.0
     return plt.get_cmap("viridis", n_levels), plt.Normalize(0.0, vmax)
+
+
+#: the paper's two views: (the axis looked along, the panel's name)
+_VIEWS = ((1, "seen along y (x-z plane)"), (2, "seen along z (x-y plane)"))
+
+
+def _finish(fig, plt, path, cmap, norm, height: float, time_unit: str, title: str, top: float) -> Path:
+    """The colour bar below the panels, the title, and the file."""
+    fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), cax=fig.add_axes([0.25, 0.55 / height, 0.5, 0.12 / height]),
+                 orientation="horizontal", label=f"|vorticity| (1/{time_unit}) on the surfaces")
+    fig.suptitle(title, fontsize=10, y=top)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
 
 
 def _title(title, q0, time_unit, t=None) -> str:
@@ -205,8 +220,9 @@ def plot_vortex_topology(path: Path, img, level: float | None = None, fraction: 
 
     if len(img.shape) != 3:
         raise ValueError("plot_vortex_topology needs a 3D snapshot")
-    q0 = _level([img], level, fraction)
-    scene = _Scene(img, q0)
+    q = _fluid_q(img)
+    q0 = _level([q], level, fraction)
+    scene = _Scene(img, q, q0)
     plt = _plt()
     cmap, norm = _colour_scale(plt, [scene], vmax, n_levels)
     layers = scene.layers(cmap, norm)
@@ -228,16 +244,11 @@ def plot_vortex_topology(path: Path, img, level: float | None = None, fraction: 
     ax.view_init(elev=25.0, azim=-60.0)
     ax.tick_params(labelsize=6)
     ax.set_title("oblique view", fontsize=9)
-    for k, (view_axis, name) in enumerate(((1, "seen along y (x-z plane)"), (2, "seen along z (x-y plane)"))):
+    for k, (view_axis, name) in enumerate(_VIEWS):
         ax2 = fig.add_subplot(gs[k + 1])
         _projected(ax2, layers, view_axis, lo, hi, length_unit)
         ax2.set_title(name, fontsize=9)
-    fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), cax=fig.add_axes([0.25, 0.55 / height, 0.5, 0.12 / height]),
-                 orientation="horizontal", label=f"|vorticity| (1/{time_unit}) on the surfaces")
-    fig.suptitle(_title(title, q0, time_unit, img.time), fontsize=10, y=0.99)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _finish(fig, plt, path, cmap, norm, height, time_unit, _title(title, q0, time_unit, img.time), 0.99)
 
 
 def plot_vortex_topology_cycle(path: Path, images, period: float | None = None, level: float | None = None,
@@ -255,8 +266,10 @@ def plot_vortex_topology_cycle(path: Path, images, period: float | None = None, 
         raise ValueError("plot_vortex_topology_cycle needs at least one snapshot")
     if any(len(img.shape) != 3 for img in images):
         raise ValueError("plot_vortex_topology_cycle needs 3D snapshots")
-    q0 = _level(images, level, fraction)
-    scenes = [_Scene(img, q0) for img in images]
+    qs = [_fluid_q(img) for img in images]
+    q0 = _level(qs, level, fraction)
+    scenes = [_Scene(img, q, q0) for img, q in zip(images, qs)]
+    del qs  # the Q fields (a full grid each) are not needed while drawing
     plt = _plt()
     cmap, norm = _colour_scale(plt, scenes, vmax, n_levels)
     boxes = [_view_box(img, sc.points) for img, sc in zip(images, scenes)]
@@ -271,13 +284,8 @@ def plot_vortex_topology_cycle(path: Path, images, period: float | None = None, 
         when = "" if img.time is None else f"t = {img.time:.3g} {time_unit}"
         if period and img.time is not None:
             when += f" (t/T = {img.time / period:.3g})"
-        for j, (view_axis, name) in enumerate(((1, "seen along y (x-z plane)"), (2, "seen along z (x-y plane)"))):
+        for j, (view_axis, name) in enumerate(_VIEWS):
             _projected(axs[k, j], layers, view_axis, lo, hi, length_unit)
             axs[k, j].set_title(f"{when}: {name}" if when else name, fontsize=8)
     fig.subplots_adjust(bottom=1.3 / height, top=1.0 - 0.75 / height, hspace=0.45, wspace=0.25)
-    fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), cax=fig.add_axes([0.25, 0.55 / height, 0.5, 0.12 / height]),
-                 orientation="horizontal", label=f"|vorticity| (1/{time_unit}) on the surfaces")
-    fig.suptitle(_title(title, q0, time_unit), fontsize=10, y=0.995)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _finish(fig, plt, path, cmap, norm, height, time_unit, _title(title, q0, time_unit), 0.995)
