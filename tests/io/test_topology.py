@@ -71,6 +71,9 @@ def test_q_level_leaves_the_bodies_out_and_refuses_a_flow_without_a_core():
     assert T.q_level(q, None, fraction=0.5) == pytest.approx(50.0)
     with pytest.raises(FinrayError, match="no vortex core"):
         T.q_level(np.where(solid > 0, q, -1.0), solid)
+    for bad in (0.0, -0.05, 1.5):
+        with pytest.raises(ValueError, match=r"fraction of the largest Q must be in \(0, 1\], got"):
+            T.q_level(q, solid, fraction=bad)
 
 
 def _ring_image(n=24):

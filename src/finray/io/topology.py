@@ -57,6 +57,8 @@ def q_level(q: np.ndarray, solid: np.ndarray | None = None, fraction: float = 0.
     """A level that shows the shed vortices: ``fraction`` times the largest Q in the fluid, the
     cells with a solid fraction below ``SOLID_CUT`` (5% draws caudal-cupping's chain of loops at
     its default resolution; 1% fills its box with shreds). Raises when the fluid has no Q > 0."""
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"the Q level's fraction of the largest Q must be in (0, 1], got {fraction}")
     q = np.asarray(q, float)
     fluid = q if solid is None else q[np.asarray(solid) < SOLID_CUT]
     top = float(np.max(fluid)) if fluid.size else 0.0
