@@ -23,6 +23,7 @@ from finray.cases import get_case
 from finray.cli import main
 from finray.errors import FinrayError, ModelError, RunInterrupted
 from finray.io.checkpoint import CheckpointError, load_checkpoint
+from finray.io.vtk import read_vti
 from finray.report import read_timeseries
 
 # a tiny three-link run: 80 x 60 cells, 400 steps in 8 chunks of 50 (the case's chunk); the same
@@ -237,16 +238,13 @@ def test_snapshots_are_vtk_image_data_of_the_grid(reference):
     snaps = _snapshots(reference)
     assert [f for _, f in snaps] == ["fields/step_000200.vti", "fields/step_000400.vti"]
     assert snaps[-1][0] == pytest.approx(N * _setup().dt)
-    img = ET.parse(reference / snaps[-1][1]).getroot().find("ImageData")
-    assert img.get("WholeExtent") == "0 80 0 60 0 0" and img.get("Origin").split()[:2] == ["-2.0", "-1.5"]
-    arrays = {a.get("Name"): a for a in img.find("Piece").find("CellData")}
-    assert set(arrays) == {"velocity", "pressure", "vorticity", "q_criterion", "solid"}
-    import base64
-
+    img = read_vti(reference / snaps[-1][1])
+    assert img.shape == (80, 60) and img.origin == (-2.0, -1.5) and img.time == pytest.approx(snaps[-1][0])
+    arrays = img.arrays
+    assert list(arrays) == ["velocity", "pressure", "vorticity", "q_criterion", "solid"]
     for name, ncomp in (("velocity", 3), ("pressure", 1), ("vorticity", 1), ("q_criterion", 1), ("solid", 1)):
-        raw = base64.b64decode(arrays[name].text.strip())
-        assert int(np.frombuffer(raw[:8], "<u8")[0]) == 4 * 80 * 60 * ncomp == len(raw) - 8
-    solid = np.frombuffer(base64.b64decode(arrays["solid"].text.strip())[8:], "<f4")
+        assert arrays[name].shape == (80, 60) + ((ncomp,) if ncomp > 1 else ()) and arrays[name].dtype == np.float32
+    solid = arrays["solid"]
     ellipses = 3 * np.pi * 0.5 * 0.05 / (4.0 * 3.0)  # three 1 x 0.1 ellipses in the 4 x 3 domain
     assert solid.max() == pytest.approx(1.0) and (solid > 0.5).mean() == pytest.approx(ellipses, rel=0.25)
 

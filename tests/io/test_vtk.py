@@ -1,10 +1,13 @@
-"""VTK XML image data: the files parse as XML, carry the right number of values in VTK's
-order (x fastest, components innermost) and read back exactly; the .pvd lists the times."""
+"""VTK XML image data: the files carry the right number of values in VTK's order (x fastest,
+components innermost), VTK's own reader opens them as ParaView would and finds the same
+values, and they read back exactly; the former inline base64 files still read; the .pvd lists
+the times."""
 
 from __future__ import annotations
 
 import base64
 import xml.etree.ElementTree as ET
+import zlib
 
 import numpy as np
 import pytest
@@ -12,46 +15,136 @@ import pytest
 from finray.io.vtk import read_pvd, read_vti, write_pvd, write_vti
 
 
-def _decode(text, dtype):
-    """Independent decoder of VTK's inline binary: base64 of (UInt64 byte count, values)."""
-    raw = base64.b64decode(text.strip())
-    n = int(np.frombuffer(raw[:8], "<u8")[0])
-    assert len(raw) == 8 + n
-    return np.frombuffer(raw[8:], dtype)
+def _appended_arrays(path):
+    """Independent decoder of VTK's appended raw data (UInt64 headers): for each DataArray its
+    attributes and values, uncompressed ``[n][bytes]`` or zlib ``[nblocks][block][last]
+    [sizes...][blocks]``."""
+    data = path.read_bytes()
+    cut = data.index(b"<AppendedData")
+    root = ET.fromstring(data[:cut] + b"</VTKFile>")
+    payload = data[data.index(b"_", cut) + 1:]
+    zlib_blocks = root.get("compressor") == "vtkZLibDataCompressor"
+    out = {}
+    for arr in root.iter("DataArray"):
+        assert arr.get("format") == "appended"
+        o = int(arr.get("offset"))
+        dtype = {"Float32": "<f4", "Float64": "<f8"}[arr.get("type")]
+        if zlib_blocks:
+            nb, block, last = np.frombuffer(payload[o:o + 24], "<u8").astype(int)
+            sizes = np.frombuffer(payload[o + 24:o + 24 + 8 * nb], "<u8").astype(int)
+            pos, raw = o + 24 + 8 * nb, b""
+            for k, c in enumerate(sizes):
+                part = zlib.decompress(payload[pos:pos + c])
+                assert len(part) == (last if (k == nb - 1 and last) else block)
+                raw, pos = raw + part, pos + c
+        else:
+            n = int(np.frombuffer(payload[o:o + 8], "<u8")[0])
+            raw = payload[o + 8:o + 8 + n]
+        out[arr.get("Name")] = (arr, np.frombuffer(raw, dtype))
+    return root, out
 
 
+@pytest.mark.parametrize("compress", [True, False])
 @pytest.mark.parametrize("shape", [(5, 3), (4, 3, 2)])
-def test_vti_parses_with_vtk_order_and_reads_back(tmp_path, shape):
+def test_vti_has_vtk_order_and_reads_back(tmp_path, shape, compress):
     rng = np.random.default_rng(0)
     scalar = rng.standard_normal(shape).astype(np.float32)
     vector = rng.standard_normal(shape + (3,))
     origin = tuple(-1.0 - a for a in range(len(shape)))
-    p = write_vti(tmp_path / "f.vti", origin, 0.25, shape, {"p": scalar, "u": vector}, time=1.5)
+    p = write_vti(tmp_path / "f.vti", origin, 0.25, shape, {"p": scalar, "u": vector}, time=1.5, compress=compress)
 
-    root = ET.parse(p).getroot()
+    root, arrays = _appended_arrays(p)
     assert root.get("type") == "ImageData" and root.get("header_type") == "UInt64"
     img = root.find("ImageData")
     ext = [int(v) for v in img.get("WholeExtent").split()]
     assert ext == [0, shape[0], 0, shape[1], 0, shape[2] if len(shape) == 3 else 0]
     assert [float(v) for v in img.get("Origin").split()][:len(shape)] == list(origin)
-    arrays = {a.get("Name"): a for a in img.find("Piece").find("CellData")}
     ncells = int(np.prod(shape))
-    p_vals = _decode(arrays["p"].text, "<f4")
-    u_vals = _decode(arrays["u"].text, "<f8").reshape(ncells, 3)
-    assert arrays["u"].get("NumberOfComponents") == "3" and arrays["u"].get("type") == "Float64"
+    p_vals = arrays["p"][1]
+    u_vals = arrays["u"][1].reshape(ncells, 3)
+    assert arrays["u"][0].get("NumberOfComponents") == "3" and arrays["u"][0].get("type") == "Float64"
     assert p_vals.size == ncells
     # cell (i, j[, k]) is at flat index i + nx (j + ny k)
     idx = (1, 2) if len(shape) == 2 else (3, 1, 1)
     flat = idx[0] + shape[0] * (idx[1] + (shape[1] * idx[2] if len(shape) == 3 else 0))
     assert p_vals[flat] == scalar[idx]
     np.testing.assert_array_equal(u_vals[flat], vector[idx])
-    t = [a for a in img.iter("DataArray") if a.get("Name") == "TimeValue"][0]
-    assert _decode(t.text, "<f8")[0] == 1.5
+    assert arrays["TimeValue"][1][0] == 1.5
 
     back = read_vti(p)
     assert back.shape == shape and back.time == 1.5 and back.spacing == 0.25
     np.testing.assert_array_equal(back.arrays["p"], scalar)
     np.testing.assert_array_equal(back.arrays["u"], vector)
+
+
+@pytest.mark.parametrize("compress", [True, False])
+def test_vtk_reads_the_files_as_paraview_does(tmp_path, compress):
+    """VTK's own XML reader (the one ParaView uses) on a 3D file with arrays of several zlib
+    blocks: a mask mostly zero (deflated) beside random floats (stored), sizes that end on a
+    partial block and on a whole one."""
+    vtk = pytest.importorskip("vtk")
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    shape = (64, 64, 80)  # 327,680 cells: 1.25 MiB per float32 scalar, exactly 5 MiB per 4-vector
+    rng = np.random.default_rng(1)
+    solid = np.zeros(shape, np.float32)
+    solid[20:30, 20:40, 10:50] = 1.0
+    fields = {"solid": solid, "p": rng.standard_normal(shape).astype(np.float32),
+              "w": rng.standard_normal(shape + (4,)).astype(np.float32)}
+    p = write_vti(tmp_path / "f.vti", (0.5, -1.0, 2.0), 0.125, shape, fields, time=0.75, compress=compress)
+    r = vtk.vtkXMLImageDataReader()
+    r.SetFileName(str(p))
+    r.Update()
+    out = r.GetOutput()
+    assert out.GetDimensions() == (65, 65, 81)
+    assert out.GetOrigin() == (0.5, -1.0, 2.0) and out.GetSpacing() == (0.125, 0.125, 0.125)
+    assert vtk_to_numpy(out.GetFieldData().GetArray("TimeValue"))[0] == 0.75
+    for name, a in fields.items():
+        got = vtk_to_numpy(out.GetCellData().GetArray(name))
+        want = np.transpose(a, (2, 1, 0) + ((3,) if a.ndim == 4 else ())).reshape(got.shape)
+        np.testing.assert_array_equal(got, want)
+    raw = sum(a.nbytes for a in fields.values())
+    if compress:  # the mask deflates, the random floats are stored
+        assert raw - solid.nbytes < p.stat().st_size < raw - 0.9 * solid.nbytes
+    else:
+        assert raw < p.stat().st_size < raw + 2000
+
+
+def test_former_inline_base64_files_still_read(tmp_path):
+    """A file as finray wrote them before the appended format: each array inline, base64 of
+    (UInt64 byte count, values)."""
+    def inline(values):
+        raw = np.ascontiguousarray(values, "<f4").tobytes()
+        return base64.b64encode(np.uint64(len(raw)).astype("<u8").tobytes() + raw).decode()
+
+    p_cells = np.arange(12, dtype=np.float32).reshape(3, 4)  # VTK order: x fastest
+    u_cells = np.arange(24, dtype=np.float32).reshape(3, 4, 2)
+    t = base64.b64encode(np.uint64(8).astype("<u8").tobytes() + np.array([2.5], "<f8").tobytes()).decode()
+    (tmp_path / "old.vti").write_text(f"""<?xml version="1.0"?>
+<VTKFile type="ImageData" version="1.0" byte_order="LittleEndian" header_type="UInt64">
+  <ImageData WholeExtent="0 4 0 3 0 0" Origin="1.0 2.0 0" Spacing="0.5 0.5 0.5">
+    <FieldData>
+      <DataArray type="Float64" Name="TimeValue" NumberOfTuples="1" format="binary">
+        {t}
+      </DataArray>
+    </FieldData>
+    <Piece Extent="0 4 0 3 0 0">
+      <CellData>
+        <DataArray type="Float32" Name="p" NumberOfComponents="1" format="binary">
+          {inline(p_cells)}
+        </DataArray>
+        <DataArray type="Float32" Name="u" NumberOfComponents="2" format="binary">
+          {inline(u_cells)}
+        </DataArray>
+      </CellData>
+    </Piece>
+  </ImageData>
+</VTKFile>
+""")
+    img = read_vti(tmp_path / "old.vti")
+    assert img.shape == (4, 3) and img.origin == (1.0, 2.0) and img.time == 2.5
+    np.testing.assert_array_equal(img.arrays["p"], p_cells.T)
+    np.testing.assert_array_equal(img.arrays["u"], np.transpose(u_cells, (1, 0, 2)))
 
 
 def test_vti_rejects_a_field_of_the_wrong_shape(tmp_path):

@@ -16,15 +16,21 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["atomic_write_text", "write_json", "write_csv", "timeseries_columns"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "write_json", "write_csv", "timeseries_columns"]
 
 
 def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(path, [text.encode("utf-8")])
+
+
+def atomic_write_bytes(path: Path, parts: Sequence[bytes]) -> None:
+    """Write ``parts`` one after the other into a file beside ``path``, then rename it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(text)
+    with open(tmp, "wb") as f:
+        for part in parts:
+            f.write(part)
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
