@@ -347,8 +347,12 @@ def _cmd_animate(args) -> int:
 
     if args.fps < 1:
         raise FinrayError(f"--fps must be a whole number of frames per second, at least 1, got {args.fps}")
-    if not args.vmax > 0:
-        raise FinrayError(f"--vmax must be positive (the colour range is -VMAX..VMAX), got {args.vmax}")
+    if args.vmax is not None and not args.vmax > 0:
+        raise FinrayError(f"--vmax must be positive (the colour range), got {args.vmax}")
+    if not 0.0 < args.fraction <= 1.0:
+        raise FinrayError(f"--fraction is the Q level's share of the largest Q, in (0, 1], got {args.fraction}")
+    if (args.level is not None or args.fraction != 0.05) and not args.topology:
+        raise FinrayError("--level and --fraction set the Q level of --topology; add --topology")
     if args.out and Path(args.out).suffix.lower() != ".gif":
         raise FinrayError(f"--out {args.out}: the animation is a GIF; give a file name ending in .gif")
     pvd = Path(args.dir) / PVD
@@ -357,15 +361,30 @@ def _cmd_animate(args) -> int:
     files = [p for _, p in read_pvd(pvd) if p.exists()]
     if not files:
         raise FinrayError(f"{pvd} lists no existing snapshot")
-    out = Path(args.out) if args.out else Path(args.dir) / "vorticity.gif"
+    name = "vortex_topology.gif" if args.topology else "vorticity.gif"
+    out = Path(args.out) if args.out else Path(args.dir) / name
     try:  # a run computed on one side of symmetry planes is shown whole
         meta = read_run(Path(args.dir))
         symmetry = (meta.get("grid") or {}).get("symmetry") or []
-        unit = "m" if meta.get("units") == "SI" else "a"  # the coupled cases' own unit: the link length a
+        si = meta.get("units") == "SI"
+        unit = "m" if si else "a"  # the coupled cases' own unit: the link length a
+        time_unit, period = ("s" if si else "time unit"), meta.get("period")
     except (FinrayError, OSError, ValueError):  # no run.json: a fluid validation run (whole-domain snapshots)
-        symmetry, unit = [], "D"
+        symmetry, unit, time_unit, period = [], "D", "D/U", None
     read = (lambda p: unfold_mirrors(read_vti(p), symmetry)) if symmetry else read_vti
-    animate_vorticity(out, [lambda p=p: read(p) for p in files], fps=args.fps, vmax=args.vmax, length_unit=unit)
+    frames = [lambda p=p: read(p) for p in files]
+    if args.topology:
+        from finray.io.topology import animate_vortex_topology
+
+        if len(read(files[0]).shape) != 3:
+            raise FinrayError(f"--topology draws the Q isosurfaces of 3D snapshots; {args.dir} has 2D ones")
+        _, q0 = animate_vortex_topology(out, frames, fps=args.fps, period=period, level=args.level,
+                                        fraction=args.fraction, vmax=args.vmax, length_unit=unit,
+                                        time_unit=time_unit)
+        level = "no vortex core in the fluid" if q0 is None else f"Q = {q0:.3g} 1/{time_unit}^2"
+        print(f"finray: wrote {out} ({len(files)} frames, {level})", file=sys.stderr)
+        return 0
+    animate_vorticity(out, frames, fps=args.fps, vmax=5.0 if args.vmax is None else args.vmax, length_unit=unit)
     print(f"finray: wrote {out} ({len(files)} frames)", file=sys.stderr)
     return 0
 
@@ -420,9 +439,17 @@ def build_parser() -> argparse.ArgumentParser:
     pl.set_defaults(func=_cmd_plot)
     an = sub.add_parser("animate", help="a vorticity GIF from a run folder's field snapshots")
     an.add_argument("dir", help="the run folder")
-    an.add_argument("--out", help="GIF file (default DIR/vorticity.gif)")
+    an.add_argument("--out", help="GIF file (default DIR/vorticity.gif, with --topology DIR/vortex_topology.gif)")
     an.add_argument("--fps", type=int, default=8, help="frames per second (default 8)")
-    an.add_argument("--vmax", type=float, default=5.0, help="vorticity colour range +-VMAX (default 5)")
+    an.add_argument("--vmax", type=float,
+                    help="colour range: vorticity +-VMAX (default 5); with --topology |vorticity| 0..VMAX "
+                         "on the surfaces (default: from the frame with the largest Q)")
+    an.add_argument("--topology", action="store_true",
+                    help="3D runs: the Q isosurfaces seen along y and along z, one level for all frames")
+    an.add_argument("--fraction", type=float, default=0.05,
+                    help="with --topology: the level as a share of the largest Q in the fluid over all frames "
+                         "(default 0.05)")
+    an.add_argument("--level", type=float, help="with --topology: the level Q itself (overrides --fraction)")
     an.set_defaults(func=_cmd_animate)
     nw = sub.add_parser("new", help="write a shipped case's TOML file to edit and run")
     nw.add_argument("name", help="shipped case with a case file (see 'finray cases')")

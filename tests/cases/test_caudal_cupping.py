@@ -76,6 +76,15 @@ def test_sweep_runs_resumes_and_reports(tmp_path):
     # paper Fig. 18: the wake's vorticity in two planes and its Q isosurfaces (unfolded half domain),
     # at the end and at the instants of the last period (output.period_snapshots)
     assert {"vortex_planes.png", "vortex_topology.png", "vortex_topology_cycle.png"} <= set(json.loads((out / "st=0.3" / "summary.json").read_text())["plots"])
+    # the same wake as an animation, one frame per snapshot, one level for all
+    from PIL import Image
+
+    from finray.cli import main
+    from finray.io.vtk import read_pvd
+
+    assert main(["animate", str(out / "st=0.3"), "--topology", "--fps", "2"]) == 0
+    with Image.open(out / "st=0.3" / "vortex_topology.gif") as gif:
+        assert gif.n_frames == len(read_pvd(out / "st=0.3" / "fields.pvd")) >= 2
     one = json.loads((out / "st=0.3" / "summary.json").read_text())["headline"]
     assert one["thrust_mean"] == pytest.approx(h["thrust_mean"][1], rel=1e-12)
     # a lost run is run again by `finray resume` on the sweep folder, the others are kept

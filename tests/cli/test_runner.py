@@ -261,6 +261,9 @@ def test_animate_writes_one_frame_per_snapshot(reference):
     (["--fps", "0"], "--fps must be"),
     (["--vmax", "-1"], "--vmax must be positive"),
     (["--out", "movie.mp4"], "give a file name ending in .gif"),
+    (["--topology"], "has 2D ones"),
+    (["--fraction", "0.2"], "add --topology"),
+    (["--topology", "--fraction", "1.5"], "--fraction is the Q level's share"),
 ])
 def test_animate_refuses_bad_options(reference, capsys, args, message):
     assert main(["animate", str(reference), *args]) == 2

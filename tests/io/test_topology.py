@@ -147,3 +147,38 @@ def test_large_grids_and_surfaces_are_marched_on_coarser_cells(monkeypatch):
         rr = np.sqrt(np.sum((verts - 0.5) ** 2, axis=1))
         assert len(faces) > 50 and np.abs(rr - 0.3).max() < 1.5 / 32
     assert len(coarse[1]) < len(fine[1]) / 2 and len(capped[1]) <= len(fine[1]) // 2
+
+
+def test_animation_has_one_frame_per_snapshot_and_one_level(tmp_path):
+    """Three instants of a ring (strength 1, 2, 0: the last a flow at rest), read lazily: three
+    frames, the level 5% of the strongest instant's largest fluid Q (4 times the first's), the
+    frame at rest drawing the body alone; a given level is kept; 2D snapshots and bad fractions
+    are refused."""
+    import dataclasses
+
+    from PIL import Image
+
+    a = _ring_image()
+    frames = [dataclasses.replace(a, arrays={k: (s * v if k != "solid" else v) for k, v in a.arrays.items()},
+                                  time=1.5 + k) for k, s in enumerate((1.0, 2.0, 0.0))]
+    reads = []
+
+    def lazy(img):
+        def read():
+            reads.append(img.time)
+            return img
+        return read
+
+    path, q0 = T.animate_vortex_topology(tmp_path / "topology.gif", [lazy(f) for f in frames], fps=4, period=1.0)
+    assert q0 == pytest.approx(4.0 * T.q_level(T._fluid_q(a), a.arrays["solid"]))
+    assert sorted(set(reads)) == [1.5, 2.5, 3.5]
+    with Image.open(path) as gif:
+        assert gif.n_frames == 3 and gif.size[0] > 400
+    _, given = T.animate_vortex_topology(tmp_path / "given.gif", frames[:1], level=0.25)
+    assert given == 0.25
+    with pytest.raises(ValueError, match="3D"):
+        T.animate_vortex_topology(tmp_path / "flat.gif", [ImageData((0.0, 0.0), 0.1, (4, 4), {})])
+    with pytest.raises(ValueError, match="fraction"):
+        T.animate_vortex_topology(tmp_path / "bad.gif", frames, fraction=0.0)
+    with pytest.raises(ValueError, match="at least one"):
+        T.animate_vortex_topology(tmp_path / "none.gif", [])

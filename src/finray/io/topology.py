@@ -22,7 +22,8 @@ import numpy as np
 
 from finray.errors import FinrayError
 
-__all__ = ["q_from_velocity", "isosurface", "q_level", "plot_vortex_topology", "plot_vortex_topology_cycle", "SOLID_CUT"]
+__all__ = ["q_from_velocity", "isosurface", "q_level", "plot_vortex_topology", "plot_vortex_topology_cycle",
+           "animate_vortex_topology", "SOLID_CUT"]
 
 SOLID_CUT = 0.01
 _MAX_TRIANGLES = 60_000  # per surface: above it, marching cubes takes every second cell
@@ -291,3 +292,71 @@ def plot_vortex_topology_cycle(path: Path, images, period: float | None = None, 
             axs[k, j].set_title(f"{when}: {name}" if when else name, fontsize=8)
     fig.subplots_adjust(bottom=1.3 / height, top=1.0 - 0.75 / height, hspace=0.45, wspace=0.25)
     return _finish(fig, plt, path, cmap, norm, height, time_unit, _title(title, q0, time_unit), 0.995)
+
+
+def animate_vortex_topology(path: Path, images, fps: int = 8, period: float | None = None,
+                            level: float | None = None, fraction: float = 0.05, vmax: float | None = None,
+                            n_levels: int = 16, title: str | None = None, length_unit: str = "m",
+                            time_unit: str = "s") -> tuple[Path, float | None]:
+    """A GIF of the vortex topology, one frame per snapshot (``images``: ImageData, or
+    callables that read one, so that only one snapshot is in memory at a time): the Q
+    isosurfaces seen along y (x-z plane) and along z (x-y plane), as in
+    :func:`plot_vortex_topology_cycle`, with one level for all frames (``fraction`` of the
+    largest fluid Q over all of them, unless ``level`` is given) and one colour scale (by
+    default that of the frame with the largest Q). Each frame shows its own domain, which moves with a frame
+    that follows a swimmer. The snapshots are read twice: once for the level, once to draw.
+    Returns the file and the level (None for a flow without vortex cores)."""
+    from matplotlib.animation import PillowWriter
+
+    from finray.io.plots import _plt
+
+    items = list(images)
+    if not items:
+        raise ValueError("animate_vortex_topology needs at least one snapshot")
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"the Q level's fraction of the largest Q must be in (0, 1], got {fraction}")
+
+    def load(item):
+        img = item() if callable(item) else item
+        if len(img.shape) != 3:
+            raise ValueError("animate_vortex_topology needs 3D snapshots")
+        return img
+
+    tops = [float(np.max(_fluid_q(load(item)))) for item in items]
+    strongest = int(np.argmax(tops))
+    if level is not None:
+        q0 = float(level)
+    else:
+        q0 = fraction * tops[strongest] if tops[strongest] > 0.0 else None
+    plt = _plt()
+    img = load(items[strongest])
+    cmap, norm = _colour_scale(plt, [_Scene(img, _fluid_q(img), q0)], vmax, n_levels)
+    span = np.asarray(load(items[0]).shape, float)
+    rows = [span[2], span[1]]
+    height = float(np.clip(2.2 + 7.0 * sum(rows) / span[0], 4.0, 10.0))
+    fig, axs = plt.subplots(2, 1, figsize=(7.5, height), gridspec_kw={"height_ratios": rows})
+    fig.subplots_adjust(bottom=1.3 / height, top=1.0 - 0.75 / height, hspace=0.35)
+    fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), cax=fig.add_axes([0.25, 0.55 / height, 0.5, 0.12 / height]),
+                 orientation="horizontal", label=f"|vorticity| (1/{time_unit}) on the surfaces")
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp.gif")
+    writer = PillowWriter(fps=fps)
+    with writer.saving(fig, str(tmp), dpi=80):
+        for item in items:
+            img = load(item)
+            layers = _Scene(img, _fluid_q(img), q0).layers(cmap, norm)
+            lo = np.asarray(img.origin, float)
+            hi = lo + img.spacing * np.asarray(img.shape)
+            when = img.time
+            for ax, (view_axis, name) in zip(axs, _VIEWS):
+                ax.clear()
+                _projected(ax, layers, view_axis, lo, hi, length_unit)
+                ax.set_title(name, fontsize=9)
+            head = _title(title, q0, time_unit, when)
+            if period and when is not None:
+                head += f" (t/T = {when / period:.3g})"
+            fig.suptitle(head, fontsize=10, y=0.99)
+            writer.grab_frame()
+    plt.close(fig)
+    tmp.replace(path)
+    return path, q0
