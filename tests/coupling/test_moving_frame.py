@@ -133,3 +133,34 @@ def test_self_propelled_swimmer_followed_by_the_grid():
     assert f_fol[-1, 0] > 0.6 * advance  # the grid went with it
     assert np.abs(c_fol - c_fix).max() < 0.02
     np.testing.assert_allclose(np.asarray(cs.frame), f_fol[-1])
+
+
+def test_slip_walls_normal_to_a_followed_axis_act_as_fluid_at_rest():
+    """A grid that follows a body across slip walls (the shipped pufferfish's frame follows it
+    along y and z too): the walls keep their lab-frame value ``u . n = 0`` while they move with
+    the grid, so they act as fluid at rest at a fixed distance from the body, not as walls the
+    body approaches. A cylinder towed diagonally at U in a 16 D x 16 D box, the grid following it
+    along x and y, against the same tow across a fixed grid (2 D of travel, Re = U D / nu = 25,
+    D/8). In a periodic box the two differ only by the mask's sub-cell motion; with slip walls
+    they differ by the same amount, so the moving walls add nothing: the ratio of the towing
+    forces (second half of the run) is the periodic box's within 0.5% (measured 0.9837 against
+    0.9856), and the two towing forces agree within 2.5% (1.6%)."""
+    n, width, U = 8, 16.0, 0.5
+    dt = 1 / (4 * U * n)
+    steps = int(round(2.0 / (U * dt)))
+    c = U / math.sqrt(2.0)
+    modes = {"angle": "fixed", "x": "prescribed", "y": "prescribed"}
+    m = _cylinder(Base(modes=modes, laws={"x": _Linear(-c), "y": _Linear(-c)}))
+
+    def tow(kind, frame):
+        grid = Grid((int(width * n),) * 2, 1 / n, [(kind, kind)] * 2, origin=(-width / 2,) * 2, dtype=jnp.float64)
+        st = flow.initial_state(grid, tuple(jnp.zeros(grid.face_shape(a)) for a in range(2)))
+        _, info = coupling.run_coupled(coupling.CoupledState(initial_state(m), st), dt, m, (geo.Circle(0.5),), grid,
+                                       flow.params(grid, nu=0.02, frame_velocity=frame), steps)
+        f = np.asarray(info.base_force)[steps // 2:, 1:]
+        assert np.all(f < -0.1)  # the fluid resists the tow, along both axes
+        return np.hypot(f[:, 0], f[:, 1]).mean()
+
+    ratio = {kind: tow(kind, (-c, -c)) / tow(kind, (0.0, 0.0)) for kind in ("periodic", "slip")}
+    assert abs(ratio["slip"] / ratio["periodic"] - 1) < 0.005, ratio
+    assert abs(ratio["slip"] - 1) < 0.025, ratio

@@ -45,6 +45,9 @@ class Case:
     validate: Callable[[dict], None] | None = field(default=None, repr=False)  # params -> CaseError if bad
     estimator: Callable[[dict], str] | None = field(default=None, repr=False)  # params -> a fluid run's estimate
     notes: dict = field(default_factory=dict, repr=False)  # parameter -> what it is (its parameter file's comments)
+    # params -> the case-file fields they set: flat parameters beside case-file fields (``--set st=0.2
+    # --set output.snapshots=12``) run through the case file with the fields the flat ones change
+    fields: Callable[[dict], dict] | None = field(default=None, repr=False)
 
     def run(self, out_dir: Path, quick: bool = False, overrides: dict | None = None,
             progress: bool = True, **run_options) -> dict:
@@ -59,8 +62,8 @@ class Case:
             from finray.casefile import shipped_case_text
             from finray.casefile.run import run_case_file
 
-            return run_case_file(shipped_case_text(self.name), Path(out_dir), quick, overrides, progress,
-                                 label=f"case file {self.case_file}", **run_options)
+            return run_case_file(shipped_case_text(self.name), Path(out_dir), quick, self._file_fields(quick, overrides),
+                                 progress, label=f"case file {self.case_file}", **run_options)
         params = self._checked_params(quick, overrides)
         origin = run_options.pop("origin", None)
         if self.case_file is None:  # the resolved parameters beside the outputs, as a file to rerun
@@ -97,6 +100,21 @@ class Case:
         overrides name case-file fields."""
         return self.case_file is not None and (self.builder is None or _dotted(overrides or {}))
 
+    def _file_fields(self, quick: bool, overrides: dict | None) -> dict:
+        """Case-file overrides from ``overrides`` that may mix flat parameters and case-file
+        fields: each flat parameter becomes the fields it changes (``self.fields`` of the
+        parameters, against those of the defaults), the fields given win."""
+        overrides = dict(overrides or {})
+        flat = {k: v for k, v in overrides.items() if not _dotted({k: v})}
+        if not flat:
+            return overrides
+        if self.fields is None:
+            raise CaseError(f"case {self.name!r}: {', '.join(sorted(flat))} are not case-file fields "
+                            "(they have a dot or an index: domain.h, bodies[1].shape.thickness)")
+        base = self.fields(self._checked_params(quick, {}))
+        changed = {k: v for k, v in self.fields(self._checked_params(quick, flat)).items() if base.get(k) != v}
+        return {**changed, **{k: v for k, v in overrides.items() if k not in flat}}
+
     def check(self, quick: bool = False, overrides: dict | None = None) -> None:
         """Validate ``overrides`` as :meth:`run` does before it starts, without running
         (:class:`~finray.errors.CaseError` on bad input): the case file's schema for case-file
@@ -104,7 +122,8 @@ class Case:
         if self._through_case_file(overrides):
             from finray.casefile import load_case, shipped_case_text
 
-            load_case(shipped_case_text(self.name), overrides, quick, label=f"case file {self.case_file}")
+            load_case(shipped_case_text(self.name), self._file_fields(quick, overrides), quick,
+                      label=f"case file {self.case_file}")
         else:
             self._checked_params(quick, overrides)
 
@@ -165,7 +184,8 @@ class Case:
         if self._through_case_file(overrides):
             from finray.casefile import load_setup, shipped_case_text
 
-            return load_setup(shipped_case_text(self.name), overrides, quick, label=f"case file {self.case_file}")
+            return load_setup(shipped_case_text(self.name), self._file_fields(quick, overrides), quick,
+                              label=f"case file {self.case_file}")
         if self.builder is None:
             return None
         return self.builder(resolve_params(self, quick, overrides or {}))

@@ -74,13 +74,18 @@ def _overrides(params: dict) -> dict:
             "domain.precision": "float64" if params["float64"] else "float32"}
 
 
-def build(params: dict) -> CoupledSetup:
-    """The coupled set-up at one Strouhal number: the case file with the flat parameters applied."""
+def fields(params: dict) -> dict:
+    """The case-file fields the flat parameters set (checked first)."""
     check_positive(params, "caudal-cupping", "st", "h", "fin_cells", "periods", "steps_per_period")
     if params["fin_cells"] < 2:
         raise CaseError(f"case 'caudal-cupping': fin_cells = {params['fin_cells']!r}; the fin must be at least "
                         "2 cells thick for the grid to represent it")
-    setup = load_setup(_TEXT, _overrides(params), label=f"case file {CASE_FILE}")
+    return _overrides(params)
+
+
+def build(params: dict) -> CoupledSetup:
+    """The coupled set-up at one Strouhal number: the case file with the flat parameters applied."""
+    setup = load_setup(_TEXT, fields(params), label=f"case file {CASE_FILE}")
     return dataclasses.replace(setup, params=dict(params))
 
 
@@ -94,6 +99,19 @@ def _x_force_momentum(tab: dict, body: str) -> np.ndarray | None:
     return momentum_exchange_force(tab, body, "x") if f"Pm_x_{body}" in tab else None
 
 
+def _strouhal(params: dict) -> float:
+    """St of a run: its flat parameter, or from the inflow of a run made through the case file
+    (``params`` the case file as it ran: ``St = f A / u``, eq. 22); NaN if neither says."""
+    if "st" in params:
+        return float(params["st"])
+    try:
+        inflow = params["domain"]["boundaries"]["x"][0]
+        u = float(inflow["velocity"][0])
+    except (KeyError, IndexError, TypeError, ValueError):
+        return float("nan")
+    return FREQUENCY * HEAVE_AMPLITUDE / u if u > 0 else float("nan")
+
+
 def report(out_dir: Path) -> dict:
     """Headline numbers and the force plot (paper Fig. 17) of one Strouhal number's run."""
     from finray.io.plots import _plt, limit_to_settled, plot_vortex_planes, save_figure
@@ -103,7 +121,7 @@ def report(out_dir: Path) -> dict:
     if run.steps_done < 2:
         raise CaseError(f"{run.path} has no time series yet (status {run.meta.get('status')!r})")
     tab, meta = run.table, run.meta
-    st = float((meta.get("params") or {}).get("st", float("nan")))
+    st = _strouhal(meta.get("params") or {})
     T = meta.get("period") or 1.0 / FREQUENCY
     t = tab["t"]
     last = last_period(t, T)
@@ -205,5 +223,5 @@ def sweep_report(out_dir: Path) -> dict:
 
 
 register(Case("caudal-cupping", "Towed peduncle with the cupping caudal fin (paper case 3), 3D, St = 0.2-0.5 sweep",
-              DEFAULTS, QUICK, builder=build, reporter=report, case_file=CASE_FILE,
+              DEFAULTS, QUICK, builder=build, reporter=report, case_file=CASE_FILE, fields=fields,
               sweep=("st", STROUHAL), sweep_reporter=sweep_report))

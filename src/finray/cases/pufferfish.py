@@ -62,8 +62,8 @@ def _flat(spec) -> dict:
 DEFAULTS, QUICK = flat_parameters(_TEXT, _flat)
 
 
-def build(params: dict) -> CoupledSetup:
-    """The coupled set-up: the case file with the flat parameters applied."""
+def fields(params: dict) -> dict:
+    """The case-file fields the flat parameters set (checked first)."""
     check_positive(params, "pufferfish", "h", "fin_cells", "periods", "steps_per_period")
     if params["fin_cells"] < 2:
         raise CaseError(f"case 'pufferfish': fin_cells = {params['fin_cells']!r}; the fins must be at least "
@@ -73,7 +73,12 @@ def build(params: dict) -> CoupledSetup:
           "domain.precision": "float64" if params["float64"] else "float32"}
     for i in (1, 2, 3):
         ov[f"bodies[{i}].shape.thickness"] = float(params["fin_cells"] * params["h"])
-    setup = load_setup(_TEXT, ov, label=f"case file {CASE_FILE}")
+    return ov
+
+
+def build(params: dict) -> CoupledSetup:
+    """The coupled set-up: the case file with the flat parameters applied."""
+    setup = load_setup(_TEXT, fields(params), label=f"case file {CASE_FILE}")
     return dataclasses.replace(setup, params=dict(params))
 
 
@@ -154,4 +159,4 @@ def report(out_dir: Path) -> dict:
 
 
 register(Case("pufferfish", "Self-propelled pufferfish with deformable dorsal, anal and caudal fins (paper case 4), 3D",
-              DEFAULTS, QUICK, builder=build, reporter=report, case_file=CASE_FILE))
+              DEFAULTS, QUICK, builder=build, reporter=report, case_file=CASE_FILE, fields=fields))

@@ -65,11 +65,16 @@ DEFAULTS, QUICK = flat_parameters(_TEXT, _flat)
 PAPER_ALPHA = (-0.8, 0.2)  # paper Fig. 5a, read from the figure
 
 
-def build(params: dict) -> CoupledSetup:
-    """The coupled set-up of the three-link case: its case file with the flat parameters applied."""
+def fields(params: dict) -> dict:
+    """The case-file fields the flat parameters set (checked first)."""
     check_positive(params, "three-link", "re", "cells_per_a", "domain_x", "domain_y", "inlet_distance",
                    "top_distance", "periods", "steps_per_period")
-    setup = load_setup(_TEXT, _case_file_overrides(params), label=f"case file {CASE_FILE}")
+    return _case_file_overrides(params)
+
+
+def build(params: dict) -> CoupledSetup:
+    """The coupled set-up of the three-link case: its case file with the flat parameters applied."""
+    setup = load_setup(_TEXT, fields(params), label=f"case file {CASE_FILE}")
     return dataclasses.replace(setup, params=dict(params))
 
 
@@ -117,4 +122,4 @@ def report(out_dir: Path) -> dict:
 
 
 register(Case("three-link", "Eldredge's three-link swimmer (paper case 1) self-propelled at Re = 200",
-              DEFAULTS, QUICK, builder=build, reporter=report, case_file=CASE_FILE))
+              DEFAULTS, QUICK, builder=build, reporter=report, case_file=CASE_FILE, fields=fields))
