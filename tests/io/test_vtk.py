@@ -82,8 +82,8 @@ def test_vtk_reads_the_files_as_paraview_does(tmp_path, compress):
     """VTK's own XML reader (the one ParaView uses) on a 3D file with arrays of several zlib
     blocks: a mask mostly zero (deflated) beside random floats (stored), sizes that end on a
     partial block and on a whole one."""
-    vtk = pytest.importorskip("vtk")
-    from vtk.util.numpy_support import vtk_to_numpy
+    io_xml = pytest.importorskip("vtkmodules.vtkIOXML")  # the reader alone: no rendering libraries needed
+    from vtkmodules.util.numpy_support import vtk_to_numpy
 
     shape = (64, 64, 80)  # 327,680 cells: 1.25 MiB per float32 scalar, exactly 5 MiB per 4-vector
     rng = np.random.default_rng(1)
@@ -92,7 +92,7 @@ def test_vtk_reads_the_files_as_paraview_does(tmp_path, compress):
     fields = {"solid": solid, "p": rng.standard_normal(shape).astype(np.float32),
               "w": rng.standard_normal(shape + (4,)).astype(np.float32)}
     p = write_vti(tmp_path / "f.vti", (0.5, -1.0, 2.0), 0.125, shape, fields, time=0.75, compress=compress)
-    r = vtk.vtkXMLImageDataReader()
+    r = io_xml.vtkXMLImageDataReader()
     r.SetFileName(str(p))
     r.Update()
     out = r.GetOutput()

@@ -106,11 +106,8 @@ class Case:
         parameters, against those of the defaults), the fields given win."""
         overrides = dict(overrides or {})
         flat = {k: v for k, v in overrides.items() if not _dotted({k: v})}
-        if not flat:
+        if not flat or self.fields is None:  # no flat parameters: the case file names an unknown key
             return overrides
-        if self.fields is None:
-            raise CaseError(f"case {self.name!r}: {', '.join(sorted(flat))} are not case-file fields "
-                            "(they have a dot or an index: domain.h, bodies[1].shape.thickness)")
         base = self.fields(self._checked_params(quick, {}))
         changed = {k: v for k, v in self.fields(self._checked_params(quick, flat)).items() if base.get(k) != v}
         return {**changed, **{k: v for k, v in overrides.items() if k not in flat}}
