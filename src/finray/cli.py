@@ -358,8 +358,8 @@ def _cmd_animate(args) -> int:
     pvd = Path(args.dir) / PVD
     if not pvd.exists():
         raise FinrayError(f"{args.dir} has no field snapshots ({PVD}); run with --snapshots N")
-    files = [p for _, p in read_pvd(pvd) if p.exists()]
-    if not files:
+    listed = [(t, p) for t, p in read_pvd(pvd) if p.exists()]
+    if not listed:
         raise FinrayError(f"{pvd} lists no existing snapshot")
     name = "vortex_topology.gif" if args.topology else "vorticity.gif"
     out = Path(args.out) if args.out else Path(args.dir) / name
@@ -371,6 +371,12 @@ def _cmd_animate(args) -> int:
         time_unit, period = ("s" if si else "time unit"), meta.get("period")
     except (FinrayError, OSError, ValueError):  # no run.json: a fluid validation run (whole-domain snapshots)
         symmetry, unit, time_unit, period = [], "D", "D/U", None
+    if args.last_period:
+        if not period:
+            raise FinrayError(f"--last-period: {args.dir} has no period (run.json)")
+        end = listed[-1][0]
+        listed = [(t, p) for t, p in listed if t >= end - period * (1.0 + 1e-9)]
+    files = [p for _, p in listed]
     read = (lambda p: unfold_mirrors(read_vti(p), symmetry)) if symmetry else read_vti
     frames = [lambda p=p: read(p) for p in files]
     if args.topology:
@@ -450,6 +456,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="with --topology: the level as a share of the largest Q in the fluid over all frames "
                          "(default 0.05)")
     an.add_argument("--level", type=float, help="with --topology: the level Q itself (overrides --fraction)")
+    an.add_argument("--last-period", action="store_true",
+                    help="only the snapshots of the last gait period (output.period_snapshots asks for them)")
     an.set_defaults(func=_cmd_animate)
     nw = sub.add_parser("new", help="write a shipped case's TOML file to edit and run")
     nw.add_argument("name", help="shipped case with a case file (see 'finray cases')")

@@ -255,6 +255,20 @@ def test_animate_writes_one_frame_per_snapshot(reference):
     assert main(["animate", str(reference), "--fps", "4"]) == 0
     with Image.open(reference / "vorticity.gif") as gif:
         assert gif.n_frames == 2
+    # the run is shorter than its period: its last period holds both snapshots
+    assert main(["animate", str(reference), "--last-period", "--out", str(reference / "last.gif")]) == 0
+    with Image.open(reference / "last.gif") as gif:
+        assert gif.n_frames == 2
+
+
+def test_animate_last_period_needs_a_period(tmp_path, capsys):
+    """A folder of snapshots without a run.json (a fluid validation flow) has no period."""
+    from finray.io.vtk import write_pvd, write_vti
+
+    write_vti(tmp_path / "fields" / "a.vti", (0.0, 0.0), 0.1, (4, 3), {"vorticity": np.zeros((4, 3))}, time=1.0)
+    write_pvd(tmp_path / "fields.pvd", [(1.0, "fields/a.vti")])
+    assert main(["animate", str(tmp_path), "--last-period"]) == 2
+    assert "has no period" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("args,message", [

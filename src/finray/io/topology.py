@@ -294,6 +294,19 @@ def plot_vortex_topology_cycle(path: Path, images, period: float | None = None, 
     return _finish(fig, plt, path, cmap, norm, height, time_unit, _title(title, q0, time_unit), 0.995)
 
 
+def _drawn_cells(img, q: np.ndarray, level: float):
+    """``(first, last)`` cell bounds of the cells with ``q > level`` (when ``level > 0``) or a
+    solid fraction of 1/2 or more; None where there are none."""
+    solid = img.arrays.get("solid")
+    drawn = q > level if level > 0.0 else np.zeros(q.shape, bool)
+    if solid is not None:
+        drawn |= np.asarray(solid) >= 0.5
+    if not drawn.any():
+        return None
+    idx = [np.nonzero(drawn.any(axis=tuple(b for b in range(3) if b != a)))[0] for a in range(3)]
+    return np.array([i[0] for i in idx]), np.array([i[-1] + 1 for i in idx])
+
+
 def animate_vortex_topology(path: Path, images, fps: int = 8, period: float | None = None,
                             level: float | None = None, fraction: float = 0.05, vmax: float | None = None,
                             n_levels: int = 16, title: str | None = None, length_unit: str = "m",
@@ -303,8 +316,9 @@ def animate_vortex_topology(path: Path, images, fps: int = 8, period: float | No
     isosurfaces seen along y (x-z plane) and along z (x-y plane), as in
     :func:`plot_vortex_topology_cycle`, with one level for all frames (``fraction`` of the
     largest fluid Q over all of them, unless ``level`` is given) and one colour scale (by
-    default that of the frame with the largest Q). Each frame shows its own domain, which moves with a frame
-    that follows a swimmer. The snapshots are read twice: once for the level, once to draw.
+    default that of the frame with the largest Q). All frames show one box, cropped to the
+    cores and bodies of all of them, placed in each frame's own domain (which moves with a
+    frame that follows a swimmer). The snapshots are read twice: once for the level, once to draw.
     Returns the file and the level (None for a flow without vortex cores)."""
     from matplotlib.animation import PillowWriter
 
@@ -322,16 +336,28 @@ def animate_vortex_topology(path: Path, images, fps: int = 8, period: float | No
             raise ValueError("animate_vortex_topology needs 3D snapshots")
         return img
 
-    tops = [float(np.max(_fluid_q(load(item)))) for item in items]
+    tops, boxes = [], []
+    for item in items:  # pass 1: each frame's largest fluid Q, and where its cores and bodies are
+        img = load(item)
+        q = _fluid_q(img)
+        tops.append(float(np.max(q)))
+        boxes.append(_drawn_cells(img, q, level if level is not None else fraction * tops[-1]))
     strongest = int(np.argmax(tops))
     if level is not None:
         q0 = float(level)
     else:
         q0 = fraction * tops[strongest] if tops[strongest] > 0.0 else None
+    shape = np.asarray(load(items[0]).shape)
+    found = [b for b in boxes if b is not None]
+    # one box for all frames, in cells from each frame's corner (a followed swimmer keeps its place)
+    first = np.min([b[0] for b in found], axis=0) if found else np.zeros(3)
+    last = np.max([b[1] for b in found], axis=0) if found else shape
+    pad = np.ceil(0.1 * shape)
+    first, last = np.maximum(first - pad, 0), np.minimum(last + pad, shape)
     plt = _plt()
     img = load(items[strongest])
     cmap, norm = _colour_scale(plt, [_Scene(img, _fluid_q(img), q0)], vmax, n_levels)
-    span = np.asarray(load(items[0]).shape, float)
+    span = last - first
     rows = [span[2], span[1]]
     height = float(np.clip(2.2 + 7.0 * sum(rows) / span[0], 4.0, 10.0))
     fig, axs = plt.subplots(2, 1, figsize=(7.5, height), gridspec_kw={"height_ratios": rows})
@@ -345,8 +371,8 @@ def animate_vortex_topology(path: Path, images, fps: int = 8, period: float | No
         for item in items:
             img = load(item)
             layers = _Scene(img, _fluid_q(img), q0).layers(cmap, norm)
-            lo = np.asarray(img.origin, float)
-            hi = lo + img.spacing * np.asarray(img.shape)
+            lo = np.asarray(img.origin, float) + img.spacing * first
+            hi = np.asarray(img.origin, float) + img.spacing * last
             when = img.time
             for ax, (view_axis, name) in zip(axs, _VIEWS):
                 ax.clear()
