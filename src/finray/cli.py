@@ -379,6 +379,12 @@ def _cmd_animate(args) -> int:
     files = [p for _, p in listed]
     read = (lambda p: unfold_mirrors(read_vti(p), symmetry)) if symmetry else read_vti
     frames = [lambda p=p: read(p) for p in files]
+
+    def progress(stage: str, k: int, n: int) -> None:  # one \r line on stderr, cleared at the end
+        sys.stderr.write(f"\r  {stage} snapshot {k}/{n}" + ("\r" + " " * 40 + "\r" if k == n else ""))
+        sys.stderr.flush()
+
+    shown = None if args.quiet else progress
     if args.topology:
         from finray.io.topology import animate_vortex_topology
 
@@ -386,11 +392,12 @@ def _cmd_animate(args) -> int:
             raise FinrayError(f"--topology draws the Q isosurfaces of 3D snapshots; {args.dir} has 2D ones")
         _, q0 = animate_vortex_topology(out, frames, fps=args.fps, period=period, level=args.level,
                                         fraction=args.fraction, vmax=args.vmax, length_unit=unit,
-                                        time_unit=time_unit)
+                                        time_unit=time_unit, progress=shown)
         level = "no vortex core in the fluid" if q0 is None else f"Q = {q0:.3g} 1/{time_unit}^2"
         print(f"finray: wrote {out} ({len(files)} frames, {level})", file=sys.stderr)
         return 0
-    animate_vorticity(out, frames, fps=args.fps, vmax=5.0 if args.vmax is None else args.vmax, length_unit=unit)
+    animate_vorticity(out, frames, fps=args.fps, vmax=5.0 if args.vmax is None else args.vmax, length_unit=unit,
+                      progress=shown)
     print(f"finray: wrote {out} ({len(files)} frames)", file=sys.stderr)
     return 0
 
@@ -456,6 +463,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="with --topology: the level as a share of the largest Q in the fluid over all frames "
                          "(default 0.05)")
     an.add_argument("--level", type=float, help="with --topology: the level Q itself (overrides --fraction)")
+    an.add_argument("--quiet", action="store_true", help="no progress output")
     an.add_argument("--last-period", action="store_true",
                     help="only the snapshots of the last gait period (output.period_snapshots asks for them)")
     an.set_defaults(func=_cmd_animate)

@@ -169,7 +169,10 @@ def test_animation_has_one_frame_per_snapshot_and_one_level(tmp_path):
             return img
         return read
 
-    path, q0 = T.animate_vortex_topology(tmp_path / "topology.gif", [lazy(f) for f in frames], fps=4, period=1.0)
+    calls = []
+    path, q0 = T.animate_vortex_topology(tmp_path / "topology.gif", [lazy(f) for f in frames], fps=4, period=1.0,
+                                         progress=lambda *c: calls.append(c))
+    assert calls == [("reading", k, 3) for k in (1, 2, 3)] + [("drawing", k, 3) for k in (1, 2, 3)]
     assert q0 == pytest.approx(4.0 * T.q_level(T._fluid_q(a), a.arrays["solid"]))
     assert sorted(set(reads)) == [1.5, 2.5, 3.5]
     with Image.open(path) as gif:

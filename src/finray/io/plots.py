@@ -217,8 +217,9 @@ def plot_vorticity_instants(path: Path, images, title: str, vmax: float = 5.0, n
 
 
 def animate_vorticity(path: Path, images, fps: int = 8, vmax: float = 5.0, n_levels: int = 40,
-                      length_unit: str = "a", cmap: str = "RdBu_r") -> Path:
-    """A GIF of the vorticity of the snapshots ``images`` (callables or ImageData), one frame each."""
+                      length_unit: str = "a", cmap: str = "RdBu_r", progress=None) -> Path:
+    """A GIF of the vorticity of the snapshots ``images`` (callables or ImageData), one frame each;
+    ``progress("drawing", k, n)``, if given, after each frame."""
     from matplotlib.animation import PillowWriter
 
     plt = _plt()
@@ -228,7 +229,8 @@ def animate_vorticity(path: Path, images, fps: int = 8, vmax: float = 5.0, n_lev
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp.gif")
     with writer.saving(fig, str(tmp), dpi=80):
-        for item in images:
+        images = list(images)
+        for k, item in enumerate(images):
             img = item() if callable(item) else item
             ax.clear()
             _draw_vorticity(ax, img, levels, cmap)
@@ -236,6 +238,8 @@ def animate_vorticity(path: Path, images, fps: int = 8, vmax: float = 5.0, n_lev
             ax.set_xlabel(f"x / {length_unit}")
             ax.set_ylabel(f"y / {length_unit}")
             writer.grab_frame()
+            if progress is not None:
+                progress("drawing", k + 1, len(images))
     plt.close(fig)
     tmp.replace(path)
     return path

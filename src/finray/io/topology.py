@@ -310,7 +310,7 @@ def _drawn_cells(img, q: np.ndarray, level: float):
 def animate_vortex_topology(path: Path, images, fps: int = 8, period: float | None = None,
                             level: float | None = None, fraction: float = 0.05, vmax: float | None = None,
                             n_levels: int = 16, title: str | None = None, length_unit: str = "m",
-                            time_unit: str = "s") -> tuple[Path, float | None]:
+                            time_unit: str = "s", progress=None) -> tuple[Path, float | None]:
     """A GIF of the vortex topology, one frame per snapshot (``images``: ImageData, or
     callables that read one, so that only one snapshot is in memory at a time): the Q
     isosurfaces seen along y (x-z plane) and along z (x-y plane), as in
@@ -319,7 +319,9 @@ def animate_vortex_topology(path: Path, images, fps: int = 8, period: float | No
     default that of the frame with the largest Q). All frames show one box, cropped to the
     cores and bodies of all of them, placed in each frame's own domain (which moves with a
     frame that follows a swimmer). The snapshots are read twice: once for the level, once to draw.
-    Returns the file and the level (None for a flow without vortex cores)."""
+    ``progress(stage, k, n)``, if given, is called after each snapshot of each pass (``stage``
+    "reading" or "drawing"). Returns the file and the level (None for a flow without vortex
+    cores)."""
     from matplotlib.animation import PillowWriter
 
     from finray.io.plots import _plt
@@ -337,11 +339,13 @@ def animate_vortex_topology(path: Path, images, fps: int = 8, period: float | No
         return img
 
     tops, boxes = [], []
-    for item in items:  # pass 1: each frame's largest fluid Q, and where its cores and bodies are
+    for k, item in enumerate(items):  # pass 1: each frame's largest fluid Q, and where its cores and bodies are
         img = load(item)
         q = _fluid_q(img)
         tops.append(float(np.max(q)))
         boxes.append(_drawn_cells(img, q, level if level is not None else fraction * tops[-1]))
+        if progress is not None:
+            progress("reading", k + 1, len(items))
     strongest = int(np.argmax(tops))
     if level is not None:
         q0 = float(level)
@@ -368,7 +372,7 @@ def animate_vortex_topology(path: Path, images, fps: int = 8, period: float | No
     tmp = path.with_name(f".{path.name}.tmp.gif")
     writer = PillowWriter(fps=fps)
     with writer.saving(fig, str(tmp), dpi=80):
-        for item in items:
+        for k, item in enumerate(items):
             img = load(item)
             layers = _Scene(img, _fluid_q(img), q0).layers(cmap, norm)
             lo = np.asarray(img.origin, float) + img.spacing * first
@@ -383,6 +387,8 @@ def animate_vortex_topology(path: Path, images, fps: int = 8, period: float | No
                 head += f" (t/T = {when / period:.3g})"
             fig.suptitle(head, fontsize=10, y=0.99)
             writer.grab_frame()
+            if progress is not None:
+                progress("drawing", k + 1, len(items))
     plt.close(fig)
     tmp.replace(path)
     return path, q0
