@@ -246,6 +246,27 @@ def snapshot_steps(n_steps: int, snapshots: int, period_snapshots: int = 0,
     return sorted(due)
 
 
+def period_snapshot_note(n_steps: int, chunk: int, period_snapshots: int, steps_per_period: float | None) -> str | None:
+    """A line for the user when the last period's snapshots (:func:`snapshot_steps`) do not fall
+    on chunk ends, where they are taken: the phases ``t/T`` they get, and the chunk that would
+    make them exact. None when they are exact (or there are none)."""
+    m = int(period_snapshots)
+    if m <= 0 or not steps_per_period:
+        return None
+    span = min(float(steps_per_period), float(n_steps))
+    due = sorted({max(int(round(n_steps - span * j / m)), 1) for j in range(m)})
+    taken = [min(-(-s // chunk) * chunk, n_steps) for s in due]
+    if taken == due:
+        return None
+    spacing = span / m
+    whole = abs(spacing - round(spacing)) < 1e-6 * max(spacing, 1.0)  # period / dt is a float
+    fits = [c for c in range(int(chunk), 0, -1) if whole and int(round(spacing)) % c == 0]
+    phases = ", ".join(f"{s / steps_per_period:.3g}" for s in taken)
+    hint = f"; chunks of {fits[0]} steps (time.chunk) would make them exact" if fits else ""
+    return (f"the last period's {m} snapshots are taken at chunk ends ({chunk} steps): t/T = {phases} "
+            f"instead of every {spacing:g} steps{hint}")
+
+
 # --------------------------------------------------------------------------- progress
 
 
@@ -684,6 +705,10 @@ def run_setup(setup: CoupledSetup, out_dir: Path, *, progress: bool = True, chec
     with _exclusive(out):
         _clean(out)
         run = _Run(setup, out, meta, columns, progress, on_chunk)
+        note = period_snapshot_note(setup.n_steps, setup.chunk, period_snapshots,
+                                    setup.period / setup.dt if setup.period else None)
+        if note and progress:
+            sys.stderr.write(f"finray: note: {note}\n")
         return run.drive(initial_coupled_state(setup))
 
 

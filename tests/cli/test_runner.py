@@ -487,3 +487,15 @@ def test_resume_periods_refuses_runs_it_cannot_extend(tmp_path, meta, message):
     with pytest.raises(FinrayError, match=message):
         resume_run(tmp_path, progress=False, periods=2.0)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.json"]
+
+
+def test_a_note_says_when_period_snapshots_miss_their_phases():
+    """Snapshots are taken at chunk ends: four per 500-step period with chunks of 50 land at
+    t/T = 4.3, 4.5, 4.8, 5 and the note names the chunk that fits (25); none when they fit."""
+    note = runner.period_snapshot_note(2500, 50, 4, 500.0)
+    assert "t/T = 4.3, 4.5, 4.8, 5 instead of every 125 steps" in note and "chunks of 25 steps" in note
+    assert runner.period_snapshot_note(2500, 25, 4, 500.0) is None
+    assert "chunks of 25 steps" in runner.period_snapshot_note(500, 30, 5, 499.99999999)  # period / dt of a run
+    assert runner.period_snapshot_note(5000, 50, 5, 500.0) is None  # the shipped three-link's
+    assert "would make them exact" not in runner.period_snapshot_note(2500, 50, 12, 500.0)  # 41.7 steps apart
+    assert runner.period_snapshot_note(100, 50, 0, 100.0) is None
