@@ -77,7 +77,9 @@ def last_period(t: np.ndarray, period: float | None) -> np.ndarray:
 
 def last_period_snapshots(snapshots, period: float, most: int = 5):
     """Up to ``most`` of the ``(t, file)`` snapshots written (files present) in the last period
-    they reach, evenly picked (the case file's ``output.period_snapshots``: paper Figs. 6 and 18)."""
+    they reach (the case file's ``output.period_snapshots``: paper Figs. 6 and 18): those
+    nearest to ``most`` phases evenly spaced over it, the last at its end (with 20 snapshots and
+    ``most = 4``: the quarter periods)."""
     have = [(t, p) for t, p in snapshots if Path(p).exists()]
     if not have:
         return []
@@ -85,7 +87,9 @@ def last_period_snapshots(snapshots, period: float, most: int = 5):
     inside = [(t, p) for t, p in have if t > t_last - period * (1 - 1e-9)]
     if len(inside) <= most:
         return inside
-    pick = np.unique(np.round(np.linspace(0, len(inside) - 1, most)).astype(int))
+    ts = np.array([t for t, _ in inside])
+    phases = [t_last - period * (most - 1 - k) / most for k in range(most)]
+    pick = sorted({int(np.argmin(np.abs(ts - g))) for g in phases})
     return [inside[i] for i in pick]
 
 

@@ -470,8 +470,11 @@ def test_the_three_link_report_picks_up_to_five_snapshots_of_the_last_period(tmp
     got = [t for t, _ in last_period_snapshots(snaps, T)]
     assert got == [4.5, 5.0, 6.0]  # (2 T, 3 T]: 4.5, 5.0, (5.5 missing), 6.0
     got = [t for t, _ in last_period_snapshots(snaps, 4 * T, most=5)]
-    assert got[0] == 0.5 and got[-1] == 6.0 and len(got) == 5  # evenly picked among 11
+    assert got == [0.5, 1.0, 3.0, 4.5, 6.0]  # nearest to 6 - 8 (4 - k) / 5: -0.4, 1.2, 2.8, 4.4, 6.0
     assert last_period_snapshots([], T) == []
+    # 20 over the last period (output.period_snapshots = 20), four picked: the quarter periods
+    every = [(4.0 + k / 20, tmp_path / "s1.vti") for k in range(1, 21)]
+    assert [t for t, _ in last_period_snapshots(every, 1.0, most=4)] == [4.25, 4.5, 4.75, 5.0]
 
 
 @pytest.mark.parametrize("meta,message", [
