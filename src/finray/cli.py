@@ -351,6 +351,8 @@ def _cmd_animate(args) -> int:
         raise FinrayError(f"--vmax must be positive (the colour range), got {args.vmax}")
     if not 0.0 < args.fraction <= 1.0:
         raise FinrayError(f"--fraction is the Q level's share of the largest Q, in (0, 1], got {args.fraction}")
+    if args.level is not None and not args.level > 0:
+        raise FinrayError(f"--level must be a positive Q (Q > 0 marks the vortex cores), got {args.level}")
     if (args.level is not None or args.fraction != 0.05) and not args.topology:
         raise FinrayError("--level and --fraction set the Q level of --topology; add --topology")
     if args.out and Path(args.out).suffix.lower() != ".gif":

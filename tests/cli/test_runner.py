@@ -278,6 +278,7 @@ def test_animate_last_period_needs_a_period(tmp_path, capsys):
     (["--topology"], "has 2D ones"),
     (["--fraction", "0.2"], "add --topology"),
     (["--topology", "--fraction", "1.5"], "--fraction is the Q level's share"),
+    (["--topology", "--level", "-2"], "--level must be a positive Q"),
 ])
 def test_animate_refuses_bad_options(reference, capsys, args, message):
     assert main(["animate", str(reference), *args]) == 2
