@@ -377,7 +377,7 @@ def _cmd_animate(args) -> int:
         if not period:
             raise FinrayError(f"--last-period: {args.dir} has no period (run.json)")
         end = listed[-1][0]
-        listed = [(t, p) for t, p in listed if t >= end - period * (1.0 + 1e-9)]
+        listed = [(t, p) for t, p in listed if t > end - period * (1.0 - 1e-9)]  # (end - T, end]: a loop
     files = [p for _, p in listed]
     read = (lambda p: unfold_mirrors(read_vti(p), symmetry)) if symmetry else read_vti
     frames = [lambda p=p: read(p) for p in files]
