@@ -239,30 +239,33 @@ def snapshot_steps(n_steps: int, snapshots: int, period_snapshots: int = 0,
     """
     k = max(int(snapshots), 1)
     due = {int(round(n_steps * i / k)) for i in range(1, k + 1)} | {n_steps}
+    return sorted(due | set(_period_steps(n_steps, period_snapshots, steps_per_period)))
+
+
+def _period_steps(n_steps: int, period_snapshots: int, steps_per_period: float | None) -> list[int]:
+    """The steps of the last period's ``period_snapshots`` snapshots, the last at the end (none
+    when the run is not periodic)."""
     m = int(period_snapshots)
-    if m > 0 and steps_per_period:
-        span = min(float(steps_per_period), float(n_steps))
-        due |= {max(int(round(n_steps - span * j / m)), 1) for j in range(m)}
-    return sorted(due)
+    if m <= 0 or not steps_per_period:
+        return []
+    span = min(float(steps_per_period), float(n_steps))
+    return sorted({max(int(round(n_steps - span * j / m)), 1) for j in range(m)})
 
 
 def period_snapshot_note(n_steps: int, chunk: int, period_snapshots: int, steps_per_period: float | None) -> str | None:
     """A line for the user when the last period's snapshots (:func:`snapshot_steps`) do not fall
     on chunk ends, where they are taken: the phases ``t/T`` they get, and the chunk that would
     make them exact. None when they are exact (or there are none)."""
-    m = int(period_snapshots)
-    if m <= 0 or not steps_per_period:
-        return None
-    span = min(float(steps_per_period), float(n_steps))
-    due = sorted({max(int(round(n_steps - span * j / m)), 1) for j in range(m)})
+    due = _period_steps(n_steps, period_snapshots, steps_per_period)
     taken = [min(-(-s // chunk) * chunk, n_steps) for s in due]
     if taken == due:
         return None
-    spacing = span / m
+    m = len(due)
+    spacing = min(float(steps_per_period), float(n_steps)) / m
     whole = abs(spacing - round(spacing)) < 1e-6 * max(spacing, 1.0)  # period / dt is a float
-    fits = [c for c in range(int(chunk), 0, -1) if whole and int(round(spacing)) % c == 0]
+    fit = next((c for c in range(int(chunk), 0, -1) if int(round(spacing)) % c == 0), None) if whole else None
     phases = ", ".join(f"{s / steps_per_period:.3g}" for s in taken)
-    hint = f"; chunks of {fits[0]} steps (time.chunk) would make them exact" if fits else ""
+    hint = f"; chunks of {fit} steps (time.chunk) would make them exact" if fit else ""
     return (f"the last period's {m} snapshots are taken at chunk ends ({chunk} steps): t/T = {phases} "
             f"instead of every {spacing:g} steps{hint}")
 

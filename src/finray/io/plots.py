@@ -228,8 +228,8 @@ def animate_vorticity(path: Path, images, fps: int = 8, vmax: float = 5.0, n_lev
     writer = PillowWriter(fps=fps)
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp.gif")
+    images = list(images)
     with writer.saving(fig, str(tmp), dpi=80):
-        images = list(images)
         for k, item in enumerate(images):
             img = item() if callable(item) else item
             ax.clear()

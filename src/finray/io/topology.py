@@ -54,12 +54,16 @@ def isosurface(field: np.ndarray, level: float, spacing: float, origin, step: in
     return verts + np.asarray(origin, float) + 0.5 * spacing, faces
 
 
+def _check_fraction(fraction: float) -> None:
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"the Q level's fraction of the largest Q must be in (0, 1], got {fraction}")
+
+
 def q_level(q: np.ndarray, solid: np.ndarray | None = None, fraction: float = 0.05) -> float:
     """A level that shows the shed vortices: ``fraction`` times the largest Q in the fluid, the
     cells with a solid fraction below ``SOLID_CUT`` (5% draws caudal-cupping's chain of loops at
     its default resolution; 1% fills its box with shreds). Raises when the fluid has no Q > 0."""
-    if not 0.0 < fraction <= 1.0:
-        raise ValueError(f"the Q level's fraction of the largest Q must be in (0, 1], got {fraction}")
+    _check_fraction(fraction)
     q = np.asarray(q, float)
     fluid = q if solid is None else q[np.asarray(solid) < SOLID_CUT]
     top = float(np.max(fluid)) if fluid.size else 0.0
@@ -192,10 +196,15 @@ def _colour_scale(plt, scenes, vmax, n_levels):
 _VIEWS = ((1, "seen along y (x-z plane)"), (2, "seen along z (x-y plane)"))
 
 
-def _finish(fig, plt, path, cmap, norm, height: float, time_unit: str, title: str, top: float) -> Path:
-    """The colour bar below the panels, the title, and the file."""
+def _colour_bar(fig, plt, cmap, norm, height: float, time_unit: str) -> None:
+    """The |vorticity| colour bar below the panels of a figure ``height`` inches tall."""
     fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), cax=fig.add_axes([0.25, 0.55 / height, 0.5, 0.12 / height]),
                  orientation="horizontal", label=f"|vorticity| (1/{time_unit}) on the surfaces")
+
+
+def _finish(fig, plt, path, cmap, norm, height: float, time_unit: str, title: str, top: float) -> Path:
+    """The colour bar below the panels, the title, and the file."""
+    _colour_bar(fig, plt, cmap, norm, height, time_unit)
     fig.suptitle(title, fontsize=10, y=top)
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -329,8 +338,7 @@ def animate_vortex_topology(path: Path, images, fps: int = 8, period: float | No
     items = list(images)
     if not items:
         raise ValueError("animate_vortex_topology needs at least one snapshot")
-    if not 0.0 < fraction <= 1.0:
-        raise ValueError(f"the Q level's fraction of the largest Q must be in (0, 1], got {fraction}")
+    _check_fraction(fraction)
 
     def load(item):
         img = item() if callable(item) else item
@@ -341,6 +349,8 @@ def animate_vortex_topology(path: Path, images, fps: int = 8, period: float | No
     tops, boxes = [], []
     for k, item in enumerate(items):  # pass 1: each frame's largest fluid Q, and where its cores and bodies are
         img = load(item)
+        if k == 0:
+            shape = np.asarray(img.shape)
         q = _fluid_q(img)
         tops.append(float(np.max(q)))
         boxes.append(_drawn_cells(img, q, level if level is not None else fraction * tops[-1]))
@@ -351,7 +361,6 @@ def animate_vortex_topology(path: Path, images, fps: int = 8, period: float | No
         q0 = float(level)
     else:
         q0 = fraction * tops[strongest] if tops[strongest] > 0.0 else None
-    shape = np.asarray(load(items[0]).shape)
     found = [b for b in boxes if b is not None]
     # one box for all frames, in cells from each frame's corner (a followed swimmer keeps its place)
     first = np.min([b[0] for b in found], axis=0) if found else np.zeros(3)
@@ -366,8 +375,7 @@ def animate_vortex_topology(path: Path, images, fps: int = 8, period: float | No
     height = float(np.clip(2.2 + 7.0 * sum(rows) / span[0], 4.0, 10.0))
     fig, axs = plt.subplots(2, 1, figsize=(7.5, height), gridspec_kw={"height_ratios": rows})
     fig.subplots_adjust(bottom=1.3 / height, top=1.0 - 0.75 / height, hspace=0.35)
-    fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), cax=fig.add_axes([0.25, 0.55 / height, 0.5, 0.12 / height]),
-                 orientation="horizontal", label=f"|vorticity| (1/{time_unit}) on the surfaces")
+    _colour_bar(fig, plt, cmap, norm, height, time_unit)
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp.gif")
     writer = PillowWriter(fps=fps)

@@ -87,7 +87,7 @@ def unfold_mirrors(img: ImageData, symmetry: Sequence) -> ImageData:
 
 #: uncompressed size of one zlib block (VTK's readers take any block size from the header)
 _BLOCK = 1 << 20
-#: deflate an array when its first block shrinks below this fraction; store it otherwise
+#: deflate a block when its first ``_PROBE`` bytes shrink below this fraction; store it otherwise
 _DEFLATE_BELOW = 0.5
 _PROBE = 1 << 13
 
@@ -125,8 +125,7 @@ def _read_appended(data: memoryview, offset: int, dtype: np.dtype, compressed: b
         return np.frombuffer(data, le, n // le.itemsize, offset + 8).astype(dtype)
     nblocks, block, last = (int(v) for v in np.frombuffer(data, u8, 3, offset))
     sizes = np.frombuffer(data, u8, nblocks, offset + 24).astype(np.int64)
-    start = offset + 24 + 8 * nblocks
-    parts, pos = [], start
+    parts, pos = [], offset + 24 + 8 * nblocks
     for c in sizes:
         parts.append(zlib.decompress(data[pos:pos + int(c)]))
         pos += int(c)
