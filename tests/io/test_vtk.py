@@ -12,6 +12,7 @@ import zlib
 import numpy as np
 import pytest
 
+from finray.errors import FinrayError
 from finray.io.vtk import read_pvd, read_vti, write_pvd, write_vti
 
 
@@ -158,3 +159,21 @@ def test_pvd_lists_the_snapshots_with_their_times(tmp_path):
     assert root.get("type") == "Collection"
     assert [d.get("file") for d in root.iter("DataSet")] == ["fields/a.vti", "fields/b.vti"]
     assert read_pvd(tmp_path / "fields.pvd") == [(0.5, tmp_path / "fields/a.vti"), (1.0, tmp_path / "fields/b.vti")]
+
+
+def test_a_damaged_snapshot_is_refused_with_its_name(tmp_path):
+    """A file cut short, one whose zlib block is damaged, and one with another compressor: a
+    FinrayError naming the file, not a trace from the XML or zlib library."""
+    good = write_vti(tmp_path / "good.vti", (0.0, 0.0), 0.1, (40, 30), {"p": np.arange(1200.0).reshape(40, 30)},
+                     time=1.0)
+    data = good.read_bytes()
+    cases = {"short.vti": data[:len(data) // 3],
+             "damaged.vti": data[:-200] + bytes(180) + data[-20:],
+             "lz4.vti": data.replace(b"vtkZLibDataCompressor", b"vtkLZ4DataCompressor")}
+    for name, content in cases.items():
+        (tmp_path / name).write_bytes(content)
+        with pytest.raises(FinrayError, match=rf"{name} is not a snapshot finray can read"):
+            read_vti(tmp_path / name)
+    with pytest.raises(FinrayError, match="only vtkZLibDataCompressor"):
+        read_vti(tmp_path / "lz4.vti")
+    assert read_vti(good).time == 1.0

@@ -29,6 +29,7 @@ from typing import Sequence
 
 import numpy as np
 
+from finray.errors import FinrayError
 from finray.io.output import atomic_write_bytes, atomic_write_text
 
 __all__ = ["write_vti", "read_vti", "write_pvd", "read_pvd", "ImageData", "unfold_mirrors", "prune_snapshots"]
@@ -196,7 +197,15 @@ def write_vti(path: Path, origin: Sequence[float], spacing: float, shape: Sequen
 
 def read_vti(path: Path) -> ImageData:
     """Read a file written by :func:`write_vti` (or by finray's former inline base64 writer)
-    back into an :class:`ImageData`."""
+    back into an :class:`ImageData`; :class:`~finray.errors.FinrayError` naming the file when
+    it is not one (cut short, damaged, another compressor)."""
+    try:
+        return _read_vti(Path(path))
+    except (ET.ParseError, zlib.error, ValueError, KeyError, IndexError, AttributeError, TypeError) as exc:
+        raise FinrayError(f"{path} is not a snapshot finray can read ({type(exc).__name__}: {exc})") from None
+
+
+def _read_vti(path: Path) -> ImageData:
     data = Path(path).read_bytes()
     cut = data.find(b"<AppendedData")
     if cut < 0:
@@ -206,7 +215,7 @@ def read_vti(path: Path) -> ImageData:
         root, appended = ET.fromstring(data[:cut] + b"</VTKFile>"), memoryview(data)[start:]
     compressed = root.get("compressor") is not None
     if compressed and root.get("compressor") != "vtkZLibDataCompressor":
-        raise ValueError(f"{path}: compressor {root.get('compressor')!r} is not read here")
+        raise ValueError(f"compressor {root.get('compressor')!r}: only vtkZLibDataCompressor is read here")
 
     def values(arr: ET.Element) -> np.ndarray:
         dtype = _NP_TYPES[arr.get("type")]
