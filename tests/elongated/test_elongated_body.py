@@ -20,7 +20,7 @@ import pytest
 from finray import elongated
 from finray.errors import ModelError
 from finray.mbd import inertia
-from finray.mbd.kinematics import Kinematics, forward_kinematics, world_twists
+from finray.mbd.kinematics import Kinematics, forward_kinematics, momentum, world_twists
 from finray.mbd.model import Base, Hinge, ModelBuilder
 from finray.mbd.motion import MotionLaw, Sinusoid
 from finray.mbd.state import impose_prescribed, initial_state
@@ -242,3 +242,52 @@ def test_bad_strips_are_refused_with_the_value():
         elongated.elongated_body(model, [("L", 0.0, 1.0)], lambda s: 0.1 - s, rho=RHO)
     with pytest.raises(ModelError, match="c_t must be >= 0"):
         elongated.elongated_body(model, [("L", 0.0, 1.0)], 0.1, rho=RHO, c_t=-1.0)
+
+
+def _chain_3d(n=6, ds=0.05):
+    """A 3D chain along +x, hinges about z, waving in the x-y plane, base free in all six DoF."""
+    b = ModelBuilder(dim=3)
+    props = inertia.box(ds, 0.01, 0.02, 1000.0)
+    props = inertia.direct(props.mass, [0.5 * ds, 0.0, 0.0], props.inertia, props.volume)
+    b.add_body("S0", props)
+    for j in range(1, n):
+        law = Sinusoid(0.3, 2 * math.pi, -0.8 * j)
+        b.add_body(f"S{j}", props, parent=f"S{j - 1}", hinge=Hinge.at([ds, 0.0, 0.0], mode="prescribed", law=law))
+    return b.build(law_horizon=1.0), ds
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_without_tail_term_or_drag_the_momentum_of_body_and_added_fluid_is_conserved(dim):
+    """A body whose depth vanishes at head and tail feels only its Kirchhoff wrenches: the tree's
+    momentum with the strips' added-mass momentum stays at its initial value (zero)."""
+    from finray import swimmers
+    if dim == 2:
+        model = swimmers.carling_eel(ramp=None)
+        ds, n = 0.01, 8
+    else:
+        model, ds = _chain_3d()
+        n = 6
+    length = n * ds
+    body = elongated.elongated_body(model, [(f"S{j}", 0.0, ds) for j in range(n)],
+                                    lambda s: 0.2 * length * np.sin(math.pi * s / length),
+                                    lambda s: 0.05 * length * np.sin(math.pi * s / length), rho=RHO)
+    assert body.head[2] == pytest.approx(0.0, abs=1e-20) and body.tail[2] == pytest.approx(0.0, abs=1e-20)
+    aug = elongated.with_added_mass(model, body)
+    from finray.mbd import zero_momentum_velocity
+    state = initial_state(aug)
+    state = state._replace(velocity=zero_momentum_velocity(aug, state))
+    period = 1.2 if dim == 2 else 1.0
+    drift = {}
+    for steps in (200, 400):  # one period
+        final, recs = elongated.swim(model, body, state, period / steps, n_outputs=40, steps_per_output=steps // 40)
+        drift[steps] = float(np.max(np.abs(np.asarray(recs.momentum))))
+    x = np.asarray(recs.state.position)
+    assert np.ptp(x[:, 0]) > 1e-3 * length  # it moves
+    # the scale: the momentum the body alone carries (it exchanges it with the fluid's)
+    body_alone = jax.jit(jax.vmap(lambda s: momentum(model, forward_kinematics(model, s))))(recs.state)
+    scale = float(np.max(np.abs(np.asarray(body_alone)[:, -dim:])))
+    assert scale > 0
+    # what is left is RK4's truncation: measured 1.5e-6 (2D) and 6e-7 (3D) of the scale at T/200, 16x less
+    # at T/400
+    assert drift[200] < 1e-5 * scale, (drift, scale)
+    assert drift[200] > 12 * drift[400], drift
