@@ -59,6 +59,7 @@ __all__ = [
     "elongated_body",
     "added_mass_inertia",
     "with_added_mass",
+    "with_section_masses",
     "end_wrenches",
     "resistive_wrenches",
     "reactive_wrenches",
@@ -202,6 +203,41 @@ def with_added_mass(model: Model, body: ElongatedBody) -> Model:
     strips' added-mass momentum and energy).
     """
     return model.replace(inertia=model.inertia + jnp.asarray(added_mass_inertia(body, model.dim)))
+
+
+def with_section_masses(model: Model, body: ElongatedBody, density: float) -> Model:
+    """The tree with each stripped link's mass that of its solid elliptic sections.
+
+    A 2D tree built for a planar flow carries masses per unit span; a slender body
+    swimming in this fluid weighs ``density * pi d e / 4`` per unit length. Each strip
+    is a thin elliptic slice (full axes ``d`` along ``z``, ``e`` along ``y``): mass ``dm``,
+    inertia about its centre ``dm (e^2 + d^2, d^2, e^2) / 16`` (``e^2 / 16`` in 2D). Links
+    without strips keep theirs. The volume (area) is set with the centre of buoyancy at
+    the centre of mass.
+    """
+    if not (isinstance(density, (int, float)) and density > 0 and math.isfinite(density)):
+        raise ModelError(f"elongated body: the body density must be positive, got {density!r}")
+    dim = model.dim
+    dvol = math.pi / 4 * body.depth * body.width * body.ds  # (N, Q)
+    dm = density * dvol
+    inertia = np.array(model.inertia)
+    mass, com, volume, cob = (np.array(a) for a in (model.mass, model.com, model.volume, model.cob))
+    for j in np.nonzero(body.sign)[0]:
+        xs, ms = body.x[j], dm[j]
+        e2, d2 = body.width[j] ** 2 / 16, body.depth[j] ** 2 / 16
+        total = np.zeros_like(inertia[j])
+        for x, m, a, b in zip(xs, ms, e2, d2):
+            c = np.array([x, 0.0] if dim == 2 else [x, 0.0, 0.0])
+            J = m * a if dim == 2 else m * np.diag([a + b, b, a])
+            total += np.asarray(spatial.spatial_inertia(m, c, J))
+        inertia[j] = total
+        mass[j] = ms.sum()
+        com[j] = 0.0
+        com[j, 0] = float(np.sum(ms * xs) / mass[j])
+        volume[j] = dvol[j].sum()
+        cob[j] = com[j]
+    return model.replace(inertia=jnp.asarray(inertia), mass=jnp.asarray(mass), com=jnp.asarray(com),
+                         volume=jnp.asarray(volume), cob=jnp.asarray(cob))
 
 
 def _point_velocity(dim: int, v, x):

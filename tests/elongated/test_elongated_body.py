@@ -62,6 +62,28 @@ def test_added_mass_of_a_uniform_strip_is_its_moments():
     np.testing.assert_allclose(I3[0], want, rtol=1e-12, atol=1e-15)
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_section_masses_are_those_of_the_solid_elliptic_slender_body(dim):
+    """A uniform link of elliptic section (depth d, width e) on [0, L]: ``m = rho pi d e L / 4``,
+    centre at ``L/2``, ``I_zz`` about the origin ``m (L^2/3 + e^2/16)``, ``I_xx = m (d^2 + e^2)/16``."""
+    L, d, e, rho_b = 0.3, 0.02, 0.01, 1050.0
+    model = one_link(dim)
+    body = elongated.elongated_body(model, [("L", 0.0, L)], d, e, rho=RHO)
+    heavy = elongated.with_section_masses(model, body, rho_b)
+    m = rho_b * math.pi * d * e * L / 4
+    assert float(heavy.mass[0]) == pytest.approx(m, rel=1e-12)
+    assert float(heavy.volume[0]) == pytest.approx(m / rho_b, rel=1e-12)
+    np.testing.assert_allclose(np.asarray(heavy.com[0]), [L / 2] + [0.0] * (dim - 1), atol=1e-15)
+    I = np.asarray(heavy.inertia[0])
+    izz = I[0, 0] if dim == 2 else I[2, 2]
+    assert izz == pytest.approx(m * (L * L / 3 + e * e / 16), rel=1e-12)
+    if dim == 3:
+        assert I[0, 0] == pytest.approx(m * (d * d + e * e) / 16, rel=1e-12)
+        assert I[1, 1] == pytest.approx(m * (L * L / 3 + d * d / 16), rel=1e-12)
+    with pytest.raises(ModelError, match="body density must be positive"):
+        elongated.with_section_masses(model, body, -1.0)
+
+
 def _rigid_motion(dim):
     """World pose and body-axes twist of a link moving arbitrarily (functions of t)."""
     if dim == 2:
