@@ -250,7 +250,7 @@ def _dotted(overrides: dict) -> bool:
 
 
 def _load():
-    from finray.cases import (carling_eel, caudal_cupping, flapping_plate, fluid_benchmarks,  # noqa: F401
+    from finray.cases import (carling_eel, caudal_cupping, elongated_eel, flapping_plate, fluid_benchmarks,  # noqa: F401
                               oscillating_cylinder, pufferfish, three_link, three_link_vacuum)
 
     _register_case_files()

@@ -48,8 +48,11 @@ def records_table(model: Model, st: State, com, torque) -> tuple[list[str], np.n
 
 
 def run_model(model: Model, state: State, out_dir: Path, dt: float, n_steps: int,
-              output_every: int, progress: bool = True, label: str = "") -> tuple[Record, float]:
-    """Integrate in chunks (one compiled chunk shape), printing progress between chunks."""
+              output_every: int, progress: bool = True, label: str = "", f_ext=None) -> tuple[Record, float]:
+    """Integrate in chunks (one compiled chunk shape), printing progress between chunks.
+
+    ``f_ext``: external wrenches as :func:`finray.mbd.simulate` takes them (a reduced-order fluid).
+    """
     n_out = max(1, n_steps // output_every)
     outs_per_chunk = max(1, min(n_out, 50))
     chunks = []
@@ -59,7 +62,7 @@ def run_model(model: Model, state: State, out_dir: Path, dt: float, n_steps: int
     first = None
     while done < n_out:
         k = min(outs_per_chunk, n_out - done)
-        state, recs = simulate(model, state, dt, n_outputs=k, steps_per_output=output_every)
+        state, recs = simulate(model, state, dt, n_outputs=k, steps_per_output=output_every, f_ext=f_ext)
         recs = jax.device_get(recs)
         if first is None:
             first = jax.tree_util.tree_map(lambda x: x[:1], recs)

@@ -1,0 +1,136 @@
+"""``elongated-eel``: Carling's eel gait on a slender 3D eel in the reduced-order fluid.
+
+The chain and gait of paper case 2 (``finray.swimmers.carling_eel``: 8 links, eqs. 18-21),
+here a neutrally buoyant 3D eel of round sections whose diameter is Carling's width
+(eq. 18), swimming free in the plane in Lighthill's elongated-body fluid with resistive
+drag (:mod:`finray.elongated`, ``methods.md`` 5): added mass in the recursion, the tail
+term, normal drag ``C_n`` and tangential friction ``C_t`` (default: Blasius' laminar
+``1.328 / sqrt(Re)`` at the default wave speed, ``Re = c l / nu = 5333``).
+
+A run takes seconds where the Navier-Stokes ``carling-eel`` takes hours. It answers a
+different question: the theory is slender-body and three-dimensional, with no vortex-body
+interaction, so its speed is not to be compared with Carling's 2D flow (0.77 of the wave
+speed) or with ``carling-eel``. Headline: ``mean_speed`` (m/s, centre of mass, last
+period), ``wave_speed`` (``l / T``), ``speed_ratio`` and ``speed_ratio_per_period``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from finray import elongated, swimmers
+from finray.cases import Case, register
+from finray.cases.vacuum import check_positive, run_model, summary, write_summary
+from finray.errors import CaseError
+from finray.io.plots import _plt, plot_reference_body, save_figure
+from finray.mbd import initial_state
+
+DEFAULTS = {
+    "length": 0.08,  # body length l (m)
+    "period": 1.2,  # undulation period T (s)
+    "amplitude": 0.125,  # tail half-amplitude, in l (eq. 19)
+    "n_segments": 8,
+    "fluid_density": 1000.0,
+    "density_ratio": 1.0,
+    "c_n": 1.0,
+    "c_t": 0.0182,  # 1.328 / sqrt(5333)
+    "periods": 15.0,
+    "steps_per_period": 300,
+    "output_every": 3,
+}
+QUICK = {"periods": 3.0, "steps_per_period": 120, "output_every": 2}
+NOTES = {
+    "length": "body length l (m)", "period": "undulation period T (s)",
+    "amplitude": "tail half-amplitude of the midline wave, in body lengths (eq. 19)",
+    "n_segments": "links of the chain", "fluid_density": "water density (kg/m^3)",
+    "density_ratio": "body density over the fluid's", "c_n": "normal drag coefficient of a section",
+    "c_t": ("tangential (skin friction) coefficient on the wetted perimeter (Blasius 1.328 / sqrt(Re) "
+            "at the default Re = 5333; set it anew when l or T change)"),
+    "periods": "periods of the gait", "steps_per_period": "RK4 steps per period",
+    "output_every": "steps between two rows of timeseries.csv",
+}
+
+
+def _check(params: dict):
+    check_positive(params, "elongated-eel", "length", "period", "amplitude", "fluid_density", "density_ratio",
+                   "periods", "steps_per_period", "output_every")
+    for name in ("c_n", "c_t"):
+        v = params[name]
+        if not (isinstance(v, (int, float)) and v >= 0 and math.isfinite(v)):
+            raise CaseError(f"case 'elongated-eel': parameter {name!r} must be >= 0, got {v!r}")
+    n = params["n_segments"]
+    if not (isinstance(n, int) and n >= 2):
+        raise CaseError(f"case 'elongated-eel': parameter 'n_segments' must be an integer >= 2, got {n!r}")
+    for name in ("steps_per_period", "output_every"):
+        if not isinstance(params[name], int):
+            raise CaseError(f"case 'elongated-eel': parameter {name!r} must be an integer, got {params[name]!r}")
+
+
+def width(s, length):
+    """Carling's full width, eq. 18, scaled with the body length."""
+    return (0.0064 - 0.0048 * (3.0 - 2.0 * s / length) * (s / length) ** 2) * length / 0.08
+
+
+def eel(params: dict):
+    """The tree (section masses) and its strips."""
+    length, n = params["length"], params["n_segments"]
+    model = swimmers.carling_eel(length=length, n_segments=n, period=params["period"],
+                                 amplitude=params["amplitude"], ramp=params["period"])
+    ds = length / n
+    rho = params["fluid_density"]
+    body = elongated.elongated_body(model, [(f"S{j}", 0.0, ds) for j in range(n)], lambda s: width(s, length),
+                                    rho=rho, c_n=params["c_n"], c_t=params["c_t"])
+    return elongated.with_section_masses(model, body, rho * params["density_ratio"]), body
+
+
+def run(out_dir: Path, params: dict, progress: bool = True) -> dict:
+    _check(params)
+    model, body = eel(params)
+    T, length = params["period"], params["length"]
+    dt = T / params["steps_per_period"]
+    n_steps = int(round(params["periods"] * params["steps_per_period"]))
+    recs, wall = run_model(elongated.with_added_mass(model, body), initial_state(model), out_dir, dt, n_steps,
+                           params["output_every"], progress, label="elongated-eel",
+                           f_ext=elongated.fluid_wrench(body))
+    t = np.asarray(recs.state.t)
+    cx = np.asarray(recs.com)[:, 0]
+    wave = length / T
+    starts = np.arange(0.0, t[-1] - T + 1e-9 * T, T)
+    per = [float(-(np.interp(a + T, t, cx) - np.interp(a, t, cx)) / T) for a in starts]
+    mean_speed = per[-1] if per else float("nan")
+    headline = {
+        "mean_speed": mean_speed, "wave_speed": wave, "speed_ratio": mean_speed / wave,
+        "speed_ratio_per_period": [v / wave for v in per],
+        "distance_body_lengths": float(-(cx[-1] - cx[0]) / length),
+        "c_n": params["c_n"], "c_t": params["c_t"], "steps": n_steps, "dt": dt,
+    }
+    with open(out_dir / "timeseries.csv") as f:
+        rows = list(csv.reader(f))
+    table = {k: np.array([float(r[i]) for r in rows[1:]]) for i, k in enumerate(rows[0])}
+    plots = plot_reference_body(out_dir, table, "elongated-eel: reference body", length_unit="m", period=T)
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    ucx = np.gradient(cx, t)
+    ax.plot(t / T, -ucx / wave, lw=0.8, label="centre of mass, instantaneous")
+    if per:
+        ax.step(np.append(starts, starts[-1] + T) / T, np.append(per, per[-1]) / wave, where="post", color="C3",
+                label="mean over each period")
+    ax.set_xlabel("t / T")
+    ax.set_ylabel("forward speed / wave speed")
+    ax.set_title("elongated-eel: Lighthill's elongated-body fluid with drag")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    plots.append(save_figure(fig, out_dir / "velocity.png"))
+    data = summary("elongated-eel", params, headline, wall)
+    data["plots"] = [p.name for p in plots]
+    write_summary(out_dir, data)
+    return data
+
+
+register(Case("elongated-eel",
+              "Carling's eel gait (paper case 2) on a slender 3D eel in Lighthill's elongated-body fluid, in seconds",
+              DEFAULTS, QUICK, run, validate=_check, notes=NOTES))
