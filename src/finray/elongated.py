@@ -77,7 +77,8 @@ class ElongatedBody:
     strips), ``m_n``/``m_b`` its added mass per unit length along the link's ``y``/``z``
     axis, ``depth``/``width``/``perimeter`` for the drag, ``sign`` +1 where the tail lies
     towards the link's ``+x``, -1 towards ``-x``, 0 on links without strips.
-    ``head``/``tail``: (body index, link-axis x, m_n, m_b) of the two tips.
+    ``head``/``tail``: (body index, link-axis x, m_n, m_b) of the two tips; ``length``
+    the midline's length.
     """
 
     x: np.ndarray
