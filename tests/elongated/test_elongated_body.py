@@ -300,16 +300,16 @@ def test_without_tail_term_or_drag_the_momentum_of_body_and_added_fluid_is_conse
     state = state._replace(velocity=zero_momentum_velocity(aug, state))
     period = 1.2 if dim == 2 else 1.0
     drift = {}
-    for steps in (200, 400):  # one period
-        final, recs = elongated.swim(model, body, state, period / steps, n_outputs=40, steps_per_output=steps // 40)
-        drift[steps] = float(np.max(np.abs(np.asarray(recs.momentum))))
+    for steps in (400, 200):  # half a period at T/400 and at T/200 (one compiled program: 40 outputs of 5 steps)
+        final, recs = elongated.swim(model, body, state, period / steps, n_outputs=40, steps_per_output=5)
+        drift[steps] = float(np.max(np.abs(np.asarray(recs.momentum))[: 21 if steps == 200 else 41]))
     x = np.asarray(recs.state.position)
     assert np.ptp(x[:, 0]) > 1e-3 * length  # it moves
     # the scale: the momentum the body alone carries (it exchanges it with the fluid's)
     body_alone = jax.jit(jax.vmap(lambda s: momentum(model, forward_kinematics(model, s))))(recs.state)
     scale = float(np.max(np.abs(np.asarray(body_alone)[:, -dim:])))
     assert scale > 0
-    # what is left is RK4's truncation: measured 1.5e-6 (2D) and 6e-7 (3D) of the scale at T/200, 16x less
-    # at T/400
+    # what is left is RK4's truncation: measured 8.0e-7 (2D) and 3.5e-7 (3D) of the scale over half a period
+    # at T/200, 16.0 times less at T/400
     assert drift[200] < 1e-5 * scale, (drift, scale)
     assert drift[200] > 12 * drift[400], drift

@@ -16,7 +16,6 @@ period), ``wave_speed`` (``l / T``), ``speed_ratio`` and ``speed_ratio_per_perio
 
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 
@@ -24,7 +23,7 @@ import numpy as np
 
 from finray import elongated, swimmers
 from finray.cases import Case, register
-from finray.cases.vacuum import check_positive, run_model, summary, write_summary
+from finray.cases.vacuum import check_positive, finish, read_timeseries, run_model
 from finray.errors import CaseError
 from finray.io.plots import _plt, plot_reference_body, save_figure
 from finray.mbd import initial_state
@@ -108,10 +107,8 @@ def run(out_dir: Path, params: dict, progress: bool = True) -> dict:
         "distance_body_lengths": float(-(cx[-1] - cx[0]) / length),
         "c_n": params["c_n"], "c_t": params["c_t"], "steps": n_steps, "dt": dt,
     }
-    with open(out_dir / "timeseries.csv") as f:
-        rows = list(csv.reader(f))
-    table = {k: np.array([float(r[i]) for r in rows[1:]]) for i, k in enumerate(rows[0])}
-    plots = plot_reference_body(out_dir, table, "elongated-eel: reference body", length_unit="m", period=T)
+    plots = plot_reference_body(out_dir, read_timeseries(out_dir), "elongated-eel: reference body", length_unit="m",
+                                period=T)
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 3.2))
     ucx = np.gradient(cx, t)
@@ -125,10 +122,7 @@ def run(out_dir: Path, params: dict, progress: bool = True) -> dict:
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     plots.append(save_figure(fig, out_dir / "velocity.png"))
-    data = summary("elongated-eel", params, headline, wall)
-    data["plots"] = [p.name for p in plots]
-    write_summary(out_dir, data)
-    return data
+    return finish(out_dir, "elongated-eel", params, headline, wall, plots)
 
 
 register(Case("elongated-eel",

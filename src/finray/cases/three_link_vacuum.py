@@ -16,7 +16,7 @@ import numpy as np
 
 from finray import swimmers
 from finray.cases import Case, register
-from finray.cases.vacuum import check_positive, run_model, summary, write_summary
+from finray.cases.vacuum import check_positive, finish, read_timeseries, run_model
 from finray.io.plots import plot_reference_body
 from finray.mbd import initial_state, zero_momentum_velocity
 
@@ -61,16 +61,8 @@ def run(out_dir: Path, params: dict, progress: bool = True) -> dict:
         "steps": n_steps,
         "dt": dt,
     }
-    import csv
-
-    with open(out_dir / "timeseries.csv") as f:
-        rows = list(csv.reader(f))
-    table = {k: np.array([float(r[i]) for r in rows[1:]]) for i, k in enumerate(rows[0])}
-    plots = plot_reference_body(out_dir, table, "three-link swimmer in vacuum (eq. 16)", period=T)
-    data = summary("three-link-vacuum", params, headline, wall)
-    data["plots"] = [p.name for p in plots]
-    write_summary(out_dir, data)
-    return data
+    plots = plot_reference_body(out_dir, read_timeseries(out_dir), "three-link swimmer in vacuum (eq. 16)", period=T)
+    return finish(out_dir, "three-link-vacuum", params, headline, wall, plots)
 
 
 register(Case("three-link-vacuum",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import sys
 import time
 from pathlib import Path
@@ -16,7 +17,7 @@ from finray.mbd import Model, State, simulate
 from finray.mbd.integrate import Record
 from finray.mbd import kinematics
 
-__all__ = ["run_model", "records_table", "check_positive"]
+__all__ = ["run_model", "records_table", "check_positive", "read_timeseries", "finish"]
 
 
 def check_positive(params: dict, case: str, *names: str):
@@ -47,6 +48,17 @@ def records_table(model: Model, st: State, com, torque) -> tuple[list[str], np.n
     return names, np.concatenate(cols, axis=1)
 
 
+def _chunk_outputs(n_out: int, most: int = 50) -> int:
+    """Outputs per chunk: a divisor of ``n_out`` from ``most / 2`` to ``most`` where one exists, so that
+    every chunk has the same shape and compiles once; else ``most`` (a shorter last chunk)."""
+    if n_out <= most:
+        return n_out
+    for k in range(most, most // 2 - 1, -1):
+        if n_out % k == 0:
+            return k
+    return most
+
+
 def run_model(model: Model, state: State, out_dir: Path, dt: float, n_steps: int,
               output_every: int, progress: bool = True, label: str = "", f_ext=None) -> tuple[Record, float]:
     """Integrate in chunks (one compiled chunk shape), printing progress between chunks.
@@ -54,7 +66,7 @@ def run_model(model: Model, state: State, out_dir: Path, dt: float, n_steps: int
     ``f_ext``: external wrenches as :func:`finray.mbd.simulate` takes them (a reduced-order fluid).
     """
     n_out = max(1, n_steps // output_every)
-    outs_per_chunk = max(1, min(n_out, 50))
+    outs_per_chunk = _chunk_outputs(n_out)
     chunks = []
     done = 0
     t_end = float(state.t) + n_out * output_every * dt
@@ -86,6 +98,21 @@ def run_model(model: Model, state: State, out_dir: Path, dt: float, n_steps: int
     out_dir.mkdir(parents=True, exist_ok=True)
     write_csv(out_dir / "timeseries.csv", names, rows)
     return recs, wall
+
+
+def read_timeseries(out_dir: Path) -> dict:
+    """``timeseries.csv`` of a run folder as named columns."""
+    with open(Path(out_dir) / "timeseries.csv") as f:
+        rows = list(csv.reader(f))
+    return {k: np.array([float(r[i]) for r in rows[1:]]) for i, k in enumerate(rows[0])}
+
+
+def finish(out_dir: Path, case: str, params: dict, headline: dict, wall: float, plots) -> dict:
+    """Write and return ``summary.json`` with the names of the run's plots."""
+    data = summary(case, params, headline, wall)
+    data["plots"] = [Path(p).name for p in plots]
+    write_summary(out_dir, data)
+    return data
 
 
 def summary(case: str, params: dict, headline: dict, wall: float) -> dict:
