@@ -10,9 +10,15 @@ import pytest
 from finray.cli import main
 
 
-def test_quick_run_writes_its_headline_and_plots_and_speeds_up_from_rest(tmp_path):
-    out = tmp_path / "eel"
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("elongated") / "eel"
     assert main(["run", "elongated-eel", "--quick", "--quiet", "--out", str(out)]) == 0
+    return out
+
+
+def test_quick_run_writes_its_headline_and_plots_and_speeds_up_from_rest(quick_run):
+    out = quick_run
     data = json.loads((out / "summary.json").read_text())
     head = data["headline"]
     assert head["wave_speed"] == pytest.approx(0.08 / 1.2)
@@ -38,3 +44,25 @@ def test_bad_parameters_are_refused_before_the_run(setting, message, tmp_path, c
     assert main(["run", "elongated-eel", "--quick", "--quiet", "--out", str(out), "--set", setting]) == 2
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_plot_redraws_the_folder_and_resume_says_there_is_nothing_to_resume(quick_run, capsys):
+    before = json.loads((quick_run / "summary.json").read_text())
+    (quick_run / "velocity.png").unlink()
+    assert main(["plot", str(quick_run)]) == 0
+    after = json.loads((quick_run / "summary.json").read_text())
+    assert after["headline"] == before["headline"] and after["wall_time_s"] == before["wall_time_s"]
+    assert (quick_run / "velocity.png").stat().st_size > 0
+    capsys.readouterr()
+    assert main(["resume", str(quick_run)]) == 2
+    assert "nothing to resume; finray plot" in capsys.readouterr().err
+
+
+def test_a_case_without_a_reporter_says_its_plots_are_not_redrawn(tmp_path, capsys):
+    out = tmp_path / "vac"
+    assert main(["run", "three-link-vacuum", "--quick", "--quiet", "--out", str(out), "--set", "periods=0.2"]) == 0
+    capsys.readouterr()
+    assert main(["plot", str(out)]) == 2
+    assert "finished run of 'three-link-vacuum'" in capsys.readouterr().err
+    assert main(["resume", str(out)]) == 2
+    assert "nothing to resume; run it again" in capsys.readouterr().err

@@ -480,9 +480,11 @@ def resume_run(out_dir: Path, progress: bool = True, periods: float | None = Non
         if periods is not None:
             raise CaseError(f"{out} is a fluid validation run: --periods does not apply (give t_end to a new run)")
         return fluid[0].runner(out, None, progress=progress, resume=True)
-    if not (out / runner.RUN_JSON).exists() and (out / "summary.json").exists() and _case_of_summary(out):
+    alone = _case_of_summary(out) if not (out / runner.RUN_JSON).exists() and (out / "summary.json").exists() else None
+    if alone is not None:
+        redraw = f"finray plot {out} redraws its plots" if alone.reporter else "run it again for a longer run"
         raise CaseError(f"{out} holds a finished run (summary.json, no checkpoint): there is nothing to resume; "
-                        f"finray plot {out} redraws its plots")
+                        + redraw)
     meta = runner.read_run(out)
     case, params = case_of_run(meta, out)
     if periods is None:
@@ -547,6 +549,9 @@ def report_run(out_dir: Path) -> dict:
     if not (folder / runner.RUN_JSON).exists() and (folder / "summary.json").exists():
         case = _case_of_summary(folder)  # a run without a checkpoint (fluid validation): its summary
         if case is not None:
+            if case.reporter is None:
+                raise CaseError(f"{folder} holds a finished run of {case.name!r}: its plots were written when it "
+                                f"ended (summary.json lists them), and its case does not redraw them; run it again")
             return case.report(folder)
     case, _ = case_of_run(runner.read_run(out_dir), out_dir)
     return case.report(Path(out_dir))
@@ -574,7 +579,7 @@ def unfinished_validation_run(folder: Path) -> tuple[Case, dict] | None:
 
 def _case_of_summary(folder: Path) -> Case | None:
     """The shipped case a run folder's ``summary.json`` names, where that case runs without a
-    checkpoint (no ``run.json``: a fluid validation flow) and has a reporter."""
+    checkpoint (no ``run.json``: a fluid validation flow, a case without a fluid)."""
     import json
 
     try:
@@ -584,4 +589,4 @@ def _case_of_summary(folder: Path) -> Case | None:
     _load()
     case = _REGISTRY.get(name) if isinstance(name, str) else None
     runs_alone = case is not None and case.builder is None and case.case_file is None  # no run.json
-    return case if runs_alone and case.reporter is not None else None
+    return case if runs_alone else None

@@ -16,6 +16,7 @@ period), ``wave_speed`` (``l / T``), ``speed_ratio`` and ``speed_ratio_per_perio
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -89,14 +90,25 @@ def eel(params: dict):
 def run(out_dir: Path, params: dict, progress: bool = True) -> dict:
     _check(params)
     model, body = eel(params)
-    T, length = params["period"], params["length"]
-    dt = T / params["steps_per_period"]
+    dt = params["period"] / params["steps_per_period"]
     n_steps = int(round(params["periods"] * params["steps_per_period"]))
-    recs, wall = run_model(elongated.with_added_mass(model, body), initial_state(model), out_dir, dt, n_steps,
-                           params["output_every"], progress, label="elongated-eel",
-                           f_ext=elongated.fluid_wrench(body))
-    t = np.asarray(recs.state.t)
-    cx = np.asarray(recs.com)[:, 0]
+    _, wall = run_model(elongated.with_added_mass(model, body), initial_state(model), out_dir, dt, n_steps,
+                        params["output_every"], progress, label="elongated-eel", f_ext=elongated.fluid_wrench(body))
+    finish(out_dir, "elongated-eel", params, {}, wall, [])  # the parameters, for report
+    return report(out_dir)
+
+
+def report(out_dir: Path) -> dict:
+    """Headline and plots from the folder's ``timeseries.csv`` and ``summary.json`` (``finray plot DIR``)."""
+    out_dir = Path(out_dir)
+    try:
+        old = json.loads((out_dir / "summary.json").read_text(encoding="utf-8"))
+        params, wall = old["parameters"], old["wall_time_s"]
+        table = read_timeseries(out_dir)
+    except (OSError, ValueError, KeyError) as exc:
+        raise CaseError(f"{out_dir}: not a readable elongated-eel run folder ({exc})") from None
+    T, length = params["period"], params["length"]
+    t, cx = table["t"], table["com_x"]
     wave = length / T
     starts = np.arange(0.0, t[-1] - T + 1e-9 * T, T)
     per = [float(-(np.interp(a + T, t, cx) - np.interp(a, t, cx)) / T) for a in starts]
@@ -105,14 +117,14 @@ def run(out_dir: Path, params: dict, progress: bool = True) -> dict:
         "mean_speed": mean_speed, "wave_speed": wave, "speed_ratio": mean_speed / wave,
         "speed_ratio_per_period": [v / wave for v in per],
         "distance_body_lengths": float(-(cx[-1] - cx[0]) / length),
-        "c_n": params["c_n"], "c_t": params["c_t"], "steps": n_steps, "dt": dt,
+        "c_n": params["c_n"], "c_t": params["c_t"],
+        "steps": int(round(params["periods"] * params["steps_per_period"])),
+        "dt": T / params["steps_per_period"],
     }
-    plots = plot_reference_body(out_dir, read_timeseries(out_dir), "elongated-eel: reference body", length_unit="m",
-                                period=T)
+    plots = plot_reference_body(out_dir, table, "elongated-eel: reference body", length_unit="m", period=T)
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 3.2))
-    ucx = np.gradient(cx, t)
-    ax.plot(t / T, -ucx / wave, lw=0.8, label="centre of mass, instantaneous")
+    ax.plot(t / T, -np.gradient(cx, t) / wave, lw=0.8, label="centre of mass, instantaneous")
     if per:
         ax.step(np.append(starts, starts[-1] + T) / T, np.append(per, per[-1]) / wave, where="post", color="C3",
                 label="mean over each period")
@@ -127,4 +139,4 @@ def run(out_dir: Path, params: dict, progress: bool = True) -> dict:
 
 register(Case("elongated-eel",
               "Carling's eel gait (paper case 2) on a slender 3D eel in Lighthill's elongated-body fluid, in seconds",
-              DEFAULTS, QUICK, run, validate=_check, notes=NOTES))
+              DEFAULTS, QUICK, run, reporter=report, validate=_check, notes=NOTES))
