@@ -27,6 +27,10 @@ def test_quick_run_writes_its_headline_and_plots_and_speeds_up_from_rest(quick_r
     # from rest with the start-up ramp (eq. 21) it swims forwards (-x), faster each period, below the wave
     assert 0 < per[0] < per[1] < per[2] < 1
     assert head["mean_speed"] == pytest.approx(per[-1] * head["wave_speed"])
+    # the eel of round sections: rho pi/4 int w^2 ds, about 1.18 g
+    assert head["mass"] == pytest.approx(1.181e-3, rel=1e-3)
+    assert head["power_in"] > 0
+    assert head["cost_of_transport"] == pytest.approx(head["power_in"] / (head["mass"] * head["mean_speed"]))
     for name in ("velocity.png", "trajectory.png", "timeseries.csv", "parameters.toml"):
         assert (out / name).stat().st_size > 0
     with open(out / "timeseries.csv") as f:

@@ -11,7 +11,9 @@ A run takes seconds where the Navier-Stokes ``carling-eel`` takes hours. It answ
 different question: the theory is slender-body and three-dimensional, with no vortex-body
 interaction, so its speed is not to be compared with Carling's 2D flow (0.77 of the wave
 speed) or with ``carling-eel``. Headline: ``mean_speed`` (m/s, centre of mass, last
-period), ``wave_speed`` (``l / T``), ``speed_ratio`` and ``speed_ratio_per_period``.
+period), ``wave_speed`` (``l / T``), ``speed_ratio`` and ``speed_ratio_per_period``,
+``power_in`` (W: the actuator torques times the hinge rates, eq. 34, mean over the last
+period), ``cost_of_transport`` (``power_in / (mass mean_speed)``, J/(kg m)) and ``mass`` (kg).
 """
 
 from __future__ import annotations
@@ -113,9 +115,19 @@ def report(out_dir: Path) -> dict:
     starts = np.arange(0.0, t[-1] - T + 1e-9 * T, T)
     per = [float(-(np.interp(a + T, t, cx) - np.interp(a, t, cx)) / T) for a in starts]
     mean_speed = per[-1] if per else float("nan")
+    # input power (eq. 34): the actuator torques times the hinge rates, mean over the last period
+    model, _ = eel(params)
+    hinges = [model.names[j] for j in model.order[1:]]
+    p_in = sum(table[f"torque_{n}"] * np.gradient(table[f"theta_{n}"], t) for n in hinges)
+    last = t >= t[-1] - T * (1 + 1e-9)
+    pl, tl = p_in[last], t[last]
+    power_in = float(np.sum(0.5 * (pl[1:] + pl[:-1]) * np.diff(tl)) / (tl[-1] - tl[0])) if per else float("nan")
+    mass = float(np.sum(np.asarray(model.mass)))
     headline = {
         "mean_speed": mean_speed, "wave_speed": wave, "speed_ratio": mean_speed / wave,
         "speed_ratio_per_period": [v / wave for v in per],
+        "power_in": power_in, "cost_of_transport": power_in / (mass * mean_speed) if per else float("nan"),
+        "mass": mass,
         "distance_body_lengths": float(-(cx[-1] - cx[0]) / length),
         "c_n": params["c_n"], "c_t": params["c_t"],
         "steps": int(round(params["periods"] * params["steps_per_period"])),
