@@ -103,9 +103,16 @@ def main(argv=None):
     ap.add_argument("--links", default="8,16,32,64")
     ap.add_argument("--periods", type=int, default=15)
     args = ap.parse_args(argv)
+    try:
+        links = [int(v) for v in args.links.split(",")]
+    except ValueError:
+        ap.error(f"--links takes whole numbers of links separated by commas, got {args.links!r}")
+    if any(n < 2 for n in links):
+        ap.error(f"--links: a chain needs at least 2 links, got {args.links!r}")
+    if args.periods < 1:
+        ap.error(f"--periods must be at least 1, got {args.periods}")
     print(f"# finray elongated-body benchmark on {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, jax {jax.__version__} on {jax.devices()[0].platform}")
-    links = [int(v) for v in args.links.split(",")]
     print("\n1. towed at U = c/2, over Lighthill's small-amplitude values")
     print("| links | thrust | lateral work | wake energy | Froude efficiency |")
     print("|---|---|---|---|---|")

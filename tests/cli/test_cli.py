@@ -180,6 +180,9 @@ def _assert_benchmark_refuses(script, args, says):
     ("fluid_step.py", ["--advection", "quick"], "goes with --cylinder or --sphere"),
     ("fluid_step.py", ["--cylinder", "16", "--sphere", "10"], "give --cylinder or --sphere, not both"),
     ("oscillating_cylinder.py", ["--res", "24", "2", "--half"], "--res: cells per diameter must be at least 4, got [24, 2]"),
+    ("elongated_body.py", ["--links", "8,x"], "--links takes whole numbers of links separated by commas, got '8,x'"),
+    ("elongated_body.py", ["--links", "16,1"], "--links: a chain needs at least 2 links, got '16,1'"),
+    ("elongated_body.py", ["--periods", "0"], "--periods must be at least 1, got 0"),
 ])
 def test_drag_and_plate_benchmarks_bad_input(script, args, says):
     """``benchmarks/pufferfish_drag.py``, ``thin_plate.py`` and ``fluid_step.py --sphere``: a bad

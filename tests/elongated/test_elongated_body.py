@@ -313,3 +313,18 @@ def test_without_tail_term_or_drag_the_momentum_of_body_and_added_fluid_is_conse
     # at T/200, 16.0 times less at T/400
     assert drift[200] < 1e-5 * scale, (drift, scale)
     assert drift[200] > 12 * drift[400], drift
+
+
+def test_listing_the_links_tail_first_gives_the_same_loads():
+    """Lighthill's force ``[m u w n - 1/2 m w^2 t]`` from head to tail is the same read from the other end
+    (``s -> L - s`` turns ``t`` and ``u`` over): the strips listed tail first, each link's ends swapped."""
+    model, body = wave_chain(Base(modes={"x": "prescribed", "y": "fixed", "angle": "prescribed"},
+                                  laws={"x": Towing(0.5)}), n=4, c_t=0.01)
+    ds = L / 4
+    reverse = elongated.elongated_body(model, [(f"S{j}", ds, 0.0) for j in reversed(range(4))], DEPTH, rho=RHO,
+                                       c_n=0.0, c_t=0.01)
+    assert set(reverse.sign) == {-1.0} and reverse.tail[0] == 0 and body.tail[0] == 3
+    state = initial_state(model)._replace(t=jnp.asarray(0.3))
+    for a, b in zip(elongated.hydrodynamic_wrenches(model, state, body),
+                    elongated.hydrodynamic_wrenches(model, state, reverse)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-10, atol=1e-14)
