@@ -60,13 +60,3 @@ def test_plot_redraws_the_folder_and_resume_says_there_is_nothing_to_resume(quic
     capsys.readouterr()
     assert main(["resume", str(quick_run)]) == 2
     assert "nothing to resume; finray plot" in capsys.readouterr().err
-
-
-def test_a_case_without_a_reporter_says_its_plots_are_not_redrawn(tmp_path, capsys):
-    out = tmp_path / "vac"
-    assert main(["run", "three-link-vacuum", "--quick", "--quiet", "--out", str(out), "--set", "periods=0.2"]) == 0
-    capsys.readouterr()
-    assert main(["plot", str(out)]) == 2
-    assert "finished run of 'three-link-vacuum'" in capsys.readouterr().err
-    assert main(["resume", str(out)]) == 2
-    assert "nothing to resume; run it again" in capsys.readouterr().err

@@ -18,7 +18,6 @@ period), ``cost_of_transport`` (``power_in / (mass mean_speed)``, J/(kg m)) and 
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -26,7 +25,7 @@ import numpy as np
 
 from finray import elongated, swimmers
 from finray.cases import Case, register
-from finray.cases.vacuum import check_positive, finish, read_timeseries, run_model
+from finray.cases.vacuum import check_positive, finish, read_run, run_model
 from finray.errors import CaseError
 from finray.io.plots import _plt, plot_reference_body, save_figure
 from finray.mbd import initial_state
@@ -103,12 +102,8 @@ def run(out_dir: Path, params: dict, progress: bool = True) -> dict:
 def report(out_dir: Path) -> dict:
     """Headline and plots from the folder's ``timeseries.csv`` and ``summary.json`` (``finray plot DIR``)."""
     out_dir = Path(out_dir)
-    try:
-        old = json.loads((out_dir / "summary.json").read_text(encoding="utf-8"))
-        params, wall = old["parameters"], old["wall_time_s"]
-        table = read_timeseries(out_dir)
-    except (OSError, ValueError, KeyError) as exc:
-        raise CaseError(f"{out_dir}: not a readable elongated-eel run folder ({exc})") from None
+    old, params, table = read_run(out_dir, "elongated-eel")
+    wall = old["wall_time_s"]
     T, length = params["period"], params["length"]
     t, cx = table["t"], table["com_x"]
     wave = length / T

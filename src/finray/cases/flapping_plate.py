@@ -161,7 +161,29 @@ def _run(out_dir: Path, params: dict, progress: bool = True) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     headline = {k: res[k] for k in ("k_res", "ratios", "thrust", "pitch_amplitude", "pitch_phase", "peak_ratio",
                                     "quadrature_ratio")}
-    data = summary("flapping-plate", params, headline, time.perf_counter() - t0)
+    write_summary(out_dir, summary("flapping-plate", params, headline, time.perf_counter() - t0))
+    return report(out_dir)
+
+
+def report(out_dir: Path) -> dict:
+    """The plot from the folder's ``summary.json`` headline (``finray plot DIR``); rewrites it with its
+    reference and plot names."""
+    import json
+
+    from finray.cases.vacuum import write_summary
+    from finray.errors import CaseError
+
+    out_dir = Path(out_dir)
+    try:
+        data = json.loads((out_dir / "summary.json").read_text(encoding="utf-8"))
+        head = data["headline"]
+        res = {k: head[k] for k in ("ratios", "thrust", "pitch_amplitude")}
+        res["quadrature_ratio"] = float(head["quadrature_ratio"] if head["quadrature_ratio"] is not None
+                                        else "nan")
+        if not (len(res["ratios"]) == len(res["thrust"]) == len(res["pitch_amplitude"]) > 0):
+            raise ValueError("headline lists of different lengths")
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise CaseError(f"{out_dir}: not a readable flapping-plate run folder ({exc})") from None
     data["reference"] = {"peak_ratio": "at the resonance (quadrature_ratio): thrust peaks at the fluid-loaded "
                                        "natural frequency",
                          "source": "Moore 2014 JFM 757; Floryan & Rowley 2018 JFM 853; Spagnolie et al. 2010"}
@@ -198,7 +220,7 @@ def _register():
     from finray.cases import Case, register
 
     register(Case("flapping-plate", "heaved plate on a torsional spring: thrust resonance with hinge stiffness",
-                  DEFAULTS, QUICK, _run, notes=NOTES))
+                  DEFAULTS, QUICK, _run, reporter=report, notes=NOTES))
 
 
 _register()

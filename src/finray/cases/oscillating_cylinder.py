@@ -62,6 +62,14 @@ def oscillating_cylinder(beta: float = 10.0, kc: float = 0.5, cells_per_d: int =
                          float64: bool = True, half: bool = False) -> dict:
     """Run the oscillating cylinder and compare its force with Stokes' solution (module docstring).
 
+    ``half``: compute the half ``y >= 0`` of the box (see :func:`_simulate`)."""
+    return _simulate(beta, kc, cells_per_d, box, periods, steps_per_period, fit_periods, float64, half)[0]
+
+
+def _simulate(beta: float, kc: float, cells_per_d: int, box: float, periods: float, steps_per_period: int,
+              fit_periods: float, float64: bool, half: bool) -> tuple[dict, dict]:
+    """``(results, time series)`` of one run: the series are the columns of ``timeseries.csv``.
+
     ``half``: compute the half ``y >= 0`` of the box, the plane of the oscillation a symmetry
     plane (a slip face, ``simulate_coupled(symmetry=("y-",))``): the same discrete problem as
     the whole box at half the cells (the flow of an in-line oscillation is symmetric about it)."""
@@ -114,20 +122,31 @@ def oscillating_cylinder(beta: float = 10.0, kc: float = 0.5, cells_per_d: int =
     u_law = amp * omega * np.sin(omega * t)
     mass = float(model.mass[0])
     f_projection = mass * dudt - f_constraint
-    m = t > t[-1] - fit_periods * T + 1e-9
-    md = math.pi * (D / 2) ** 2  # rho = 1
     ca_ref, cv_ref = stokes_coefficients(beta)
     out = {"beta": beta, "kc": kc, "re": kc * beta, "cells_per_d": cells_per_d, "box": box, "half": bool(half),
            "ca_stokes": ca_ref, "cv_stokes": cv_ref, "steps": n_steps, "dt": dt, "cells": grid.ncells,
            "max_velocity_error": float(np.max(np.abs(u - u_law))), "wall_s": wall}
-    for name, force in (("surface", f_surface), ("projection", f_projection)):
-        a, b, rms = _fit(t[m], u_law[m], dudt[m], force[m])
+    series = {"t": t, "u": u_law, "dudt": dudt, "f_surface": f_surface, "f_pressure": f_pressure,
+              "f_projection": f_projection}
+    out.update(_coefficients(series, T, fit_periods))
+    out["max_divergence"] = float(max(np.max(np.asarray(i.max_div)) for i in infos))
+    out["ns_per_cell_step"] = wall / n_steps / grid.ncells * 1e9
+    return out, series
+
+
+def _coefficients(series: dict, T: float, fit_periods: float) -> dict:
+    """``ca``, ``cv`` and the fit residual of each force measurement, fitted over the last
+    ``fit_periods`` (module docstring), and the pressure's share of the surface force (D = rho = 1)."""
+    t = series["t"]
+    m = t > t[-1] - fit_periods * T + 1e-9
+    md, omega = math.pi / 4, 2 * math.pi / T
+    out = {}
+    for name in ("surface", "projection"):
+        a, b, rms = _fit(t[m], series["u"][m], series["dudt"][m], series[f"f_{name}"][m])
         out[f"ca_{name}"] = float(a / md)
         out[f"cv_{name}"] = float(b / (md * omega))
         out[f"fit_residual_{name}"] = rms
-    out["pressure_share"] = float(np.std(f_pressure[m]) / max(np.std(f_surface[m]), 1e-300))
-    out["max_divergence"] = float(max(np.max(np.asarray(i.max_div)) for i in infos))
-    out["ns_per_cell_step"] = wall / n_steps / grid.ncells * 1e9
+    out["pressure_share"] = float(np.std(series["f_pressure"][m]) / max(np.std(series["f_surface"][m]), 1e-300))
     return out
 
 
@@ -142,19 +161,65 @@ NOTES = {"beta": "Stokes number D^2 f / nu", "kc": "Keulegan-Carpenter number U_
          "float64": "double precision", "half": "compute the half y >= 0 only (a symmetry plane)"}
 
 
+FIT_PERIODS = 2.0  # periods of the least-squares fit, the last ones of the run
+
+
 def _run(out_dir: Path, params: dict, progress: bool = True) -> dict:
     from finray.cases.vacuum import check_positive, summary, write_summary
+    from finray.io.output import write_csv
 
     check_positive(params, "oscillating-cylinder", "beta", "kc", "cells_per_d", "box", "periods",
                    "steps_per_period")
     t0 = time.perf_counter()
-    result = oscillating_cylinder(**params)
-    data = summary("oscillating-cylinder", params, result, time.perf_counter() - t0)
-    data["reference"] = {"ca": result["ca_stokes"], "cv": result["cv_stokes"],
+    result, series = _simulate(**params, fit_periods=FIT_PERIODS)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_csv(out_dir / "timeseries.csv", list(series), np.stack(list(series.values()), axis=1))
+    write_summary(out_dir, summary("oscillating-cylinder", params, result, time.perf_counter() - t0))
+    return report(out_dir)
+
+
+def report(out_dir: Path) -> dict:
+    """Coefficients and the force plot from the folder's ``timeseries.csv`` and ``summary.json``
+    (``finray plot DIR``): the fit of the module docstring over the last two periods."""
+    from finray.cases.vacuum import read_run, write_summary
+
+    out_dir = Path(out_dir)
+    data, params, series = read_run(out_dir, "oscillating-cylinder")
+    beta = float(params["beta"])
+    T = 1.0 / (beta * 0.01)  # D = 1, nu = 0.01: f = beta nu / D^2
+    head = dict(data.get("headline") or {})
+    head.update(_coefficients(series, T, FIT_PERIODS))
+    ca, cv = stokes_coefficients(beta)
+    head["ca_stokes"], head["cv_stokes"] = ca, cv
+    data["headline"] = head
+    data["reference"] = {"ca": ca, "cv": cv,
                          "source": "Stokes (1851), exact linear solution; Landau & Lifshitz sec. 24 problem 5"}
-    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    data["plots"] = [_plot(out_dir, series, T, ca, cv, head).name]
     write_summary(out_dir, data)
     return data
+
+
+def _plot(out_dir: Path, series: dict, T: float, ca: float, cv: float, head: dict) -> Path:
+    from finray.io.plots import _plt, save_figure
+
+    plt = _plt()
+    md, omega = math.pi / 4, 2 * math.pi / T
+    t = series["t"] / T
+    stokes = -ca * md * series["dudt"] - cv * md * omega * series["u"]
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    ax.plot(t, series["f_surface"], lw=1.0, label=f"surface stress (C_a {head['ca_surface']:.3f}, "
+                                                  f"C_v {head['cv_surface']:.3f})")
+    ax.plot(t, series["f_projection"], lw=0.8, ls="--", label=f"projection (C_a {head['ca_projection']:.3f}, "
+                                                              f"C_v {head['cv_projection']:.3f})")
+    ax.plot(t, stokes, color="k", lw=0.8, ls=":", label=f"Stokes 1851 (C_a {ca:.3f}, C_v {cv:.3f})")
+    ax.axvspan(max(t[-1] - FIT_PERIODS, t[0]), t[-1], color="grey", alpha=0.12, label="fitted periods")
+    ax.set_xlabel("t / T")
+    ax.set_ylabel("in-line force (rho D^2 units)")
+    ax.set_title("oscillating cylinder in fluid at rest")
+    ax.legend(fontsize=7, loc="upper left")
+    ax.grid(alpha=0.3)
+    return save_figure(fig, out_dir / "force.png")
 
 
 def _register():
@@ -162,7 +227,7 @@ def _register():
 
     register(Case("oscillating-cylinder",
                   "cylinder oscillating in fluid at rest: added mass and damping against Stokes (1851)",
-                  DEFAULTS, QUICK, _run, notes=NOTES))
+                  DEFAULTS, QUICK, _run, reporter=report, notes=NOTES))
 
 
 _register()

@@ -16,7 +16,7 @@ import numpy as np
 
 from finray import swimmers
 from finray.cases import Case, register
-from finray.cases.vacuum import check_positive, finish, read_timeseries, run_model
+from finray.cases.vacuum import check_positive, finish, read_run, run_model
 from finray.io.plots import plot_reference_body
 from finray.mbd import initial_state, zero_momentum_velocity
 
@@ -46,28 +46,37 @@ def run(out_dir: Path, params: dict, progress: bool = True) -> dict:
     n_steps = int(round(params["periods"] * params["steps_per_period"]))
     recs, wall = run_model(model, state, out_dir, dt, n_steps, params["output_every"], progress,
                            label="three-link-vacuum")
-    ang = np.asarray(recs.state.orientation)
-    pos = np.asarray(recs.state.position)
-    com = np.asarray(recs.com)
     h = np.asarray(recs.momentum)
+    # the momentum is not in timeseries.csv: the report keeps it from here
+    finish(out_dir, "three-link-vacuum", params, {"momentum_drift": float(np.abs(h - h[0]).max())}, wall, [])
+    return report(out_dir)
+
+
+def report(out_dir: Path) -> dict:
+    """Headline and plots from the folder's ``timeseries.csv`` and ``summary.json`` (``finray plot DIR``)."""
+    out_dir = Path(out_dir)
+    old, params, table = read_run(out_dir, "three-link-vacuum")
+    T = 2 * math.pi / params["omega"]
+    ang = table["angle"]
+    com = np.stack([table["com_x"], table["com_y"]], axis=1)
     headline = {
         "alpha_min": float(ang.min()),
         "alpha_max": float(ang.max()),
         "alpha_drift_per_period": float((ang[-1] - ang[0]) / params["periods"]),
-        "x_range": float(np.ptp(pos[:, 0])),
-        "y_range": float(np.ptp(pos[:, 1])),
+        "x_range": float(np.ptp(table["x"])),
+        "y_range": float(np.ptp(table["y"])),
         "com_drift": float(np.abs(com - com[0]).max()),
-        "momentum_drift": float(np.abs(h - h[0]).max()),
-        "steps": n_steps,
-        "dt": dt,
+        "momentum_drift": (old.get("headline") or {}).get("momentum_drift"),
+        "steps": int(round(params["periods"] * params["steps_per_period"])),
+        "dt": T / params["steps_per_period"],
     }
-    plots = plot_reference_body(out_dir, read_timeseries(out_dir), "three-link swimmer in vacuum (eq. 16)", period=T)
-    return finish(out_dir, "three-link-vacuum", params, headline, wall, plots)
+    plots = plot_reference_body(out_dir, table, "three-link swimmer in vacuum (eq. 16)", period=T)
+    return finish(out_dir, "three-link-vacuum", params, headline, old["wall_time_s"], plots)
 
 
 register(Case("three-link-vacuum",
               "Eldredge's three-link swimmer (paper case 1) in vacuum: prescribed hinges, free base",
-              DEFAULTS, QUICK, run,
+              DEFAULTS, QUICK, run, reporter=report,
               notes={"a": "link length", "aspect": "major over minor axis of each ellipse",
                      "gap": "tip-to-tip gap, in a", "density": "body density (in vacuum it only scales the torques)",
                      "amplitude": "hinge amplitude, rad (eq. 16)", "omega": "hinge angular frequency (eq. 16)",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import sys
 import time
 from pathlib import Path
@@ -17,7 +18,7 @@ from finray.mbd import Model, State, simulate
 from finray.mbd.integrate import Record
 from finray.mbd import kinematics
 
-__all__ = ["run_model", "records_table", "check_positive", "read_timeseries", "finish"]
+__all__ = ["run_model", "records_table", "check_positive", "read_timeseries", "read_run", "finish"]
 
 
 def check_positive(params: dict, case: str, *names: str):
@@ -105,6 +106,23 @@ def read_timeseries(out_dir: Path) -> dict:
     with open(Path(out_dir) / "timeseries.csv") as f:
         rows = list(csv.reader(f))
     return {k: np.array([float(r[i]) for r in rows[1:]]) for i, k in enumerate(rows[0])}
+
+
+def read_run(out_dir: Path, case: str) -> tuple[dict, dict, dict]:
+    """``(summary, parameters, timeseries columns)`` of a finished run folder of ``case``, for its
+    reporter; a folder that cannot be read is a :class:`CaseError` naming what is missing."""
+    out_dir = Path(out_dir)
+    try:
+        old = json.loads((out_dir / "summary.json").read_text(encoding="utf-8"))
+        params = old["parameters"]
+        if not isinstance(params, dict) or "wall_time_s" not in old:
+            raise KeyError("parameters" if not isinstance(params, dict) else "wall_time_s")
+        table = read_timeseries(out_dir)
+    except (OSError, ValueError, KeyError, IndexError, TypeError) as exc:
+        raise CaseError(f"{out_dir}: not a readable {case} run folder ({exc})") from None
+    if not table or len(next(iter(table.values()))) < 2:
+        raise CaseError(f"{out_dir}: not a readable {case} run folder (timeseries.csv has fewer than two rows)")
+    return old, params, table
 
 
 def finish(out_dir: Path, case: str, params: dict, headline: dict, wall: float, plots) -> dict:
