@@ -63,6 +63,7 @@ def flapping_plate(stiffness: float, heave: float = 0.25, frequency: float = 1.0
     ``re = U c / nu`` with the peak heave speed ``U = 2 pi f h0``. Thrust is the mean
     hydrodynamic force along -x (the plate trails along +x) on the whole swimmer, from the
     tether's constraint force: ``F_h = -F_tether`` on average (no mean acceleration).
+    ``series``: time, heave, pitch and the tether's x force at each step end.
     """
     from finray import coupling
     from finray.bodies import geometry as geo
@@ -98,14 +99,23 @@ def flapping_plate(stiffness: float, heave: float = 0.25, frequency: float = 1.0
     t = np.concatenate([np.asarray(i.state.t) for i in infos])
     q = np.concatenate([np.asarray(i.state.q)[:, 1] for i in infos])
     tether = np.concatenate([np.asarray(i.base_force)[:, 1] for i in infos])  # x component
+    out = {"stiffness": float(stiffness), **_measure(t, q, tether, frequency, measure_periods), "re": re,
+           "cells": grid.ncells, "steps": n_steps, "wall_s": wall}
+    out["series"] = {"t": t, "heave": heave * np.sin(omega * t), "pitch": q, "tether_x": tether}
+    return out
+
+
+def _measure(t, q, tether, frequency: float, measure_periods: float) -> dict:
+    """Mean thrust and the pitch's first harmonic over the last ``measure_periods``.
+
+    Thrust: ``F_h,x = -F_tether`` on average, and thrust is ``-F_h,x``, so it is the tether's mean
+    x force. Pitch: amplitude and phase relative to the heave ``sin(omega t)``."""
+    omega, T = 2 * math.pi * frequency, 1.0 / frequency
     m = t > t[-1] - measure_periods * T + 1e-9
-    # pitch: first Fourier harmonic over the measured periods (relative to the heave sin(omega t))
     a1 = 2 * np.mean(q[m] * np.sin(omega * t[m]))
     b1 = 2 * np.mean(q[m] * np.cos(omega * t[m]))
-    return {"stiffness": float(stiffness), "thrust": float(np.mean(tether[m])),  # F_h,x = -F_tether; thrust = -F_h,x
-            "pitch_amplitude": float(math.hypot(a1, b1)), "pitch_phase": float(math.atan2(b1, a1)),
-            "pitch_max": float(np.max(np.abs(q[m]))), "re": re, "cells": grid.ncells, "steps": n_steps,
-            "wall_s": wall}
+    return {"thrust": float(np.mean(tether[m])), "pitch_amplitude": float(math.hypot(a1, b1)),
+            "pitch_phase": float(math.atan2(b1, a1)), "pitch_max": float(np.max(np.abs(q[m])))}
 
 
 def stiffness_sweep(ratios=(0.25, 0.5, 1.0, 2.0, 4.0), **kw) -> dict:
@@ -113,6 +123,11 @@ def stiffness_sweep(ratios=(0.25, 0.5, 1.0, 2.0, 4.0), **kw) -> dict:
     omega = 2 * math.pi * kw.get("frequency", 1.0)
     k_res = resonant_stiffness(omega, thickness=kw.get("thickness", 0.12), density=kw.get("density", 1.0))
     runs = [flapping_plate(r * k_res, **kw) for r in ratios]
+    return {"k_res": k_res, **_resonance(ratios, runs), "runs": runs}
+
+
+def _resonance(ratios, runs) -> dict:
+    """The sweep's thrust and pitch lists, the thrust peak and the quarter-period lag (in k / k_res)."""
     thrust = np.array([r["thrust"] for r in runs])
     x = np.log(np.asarray(ratios, dtype=float))
     i = int(np.argmax(thrust))
@@ -127,9 +142,9 @@ def stiffness_sweep(ratios=(0.25, 0.5, 1.0, 2.0, 4.0), **kw) -> dict:
         if (phase[j] + math.pi / 2) * (phase[j + 1] + math.pi / 2) <= 0 and phase[j + 1] != phase[j]:
             quad = float(np.exp(x[j] + (x[j + 1] - x[j]) * (-math.pi / 2 - phase[j]) / (phase[j + 1] - phase[j])))
             break
-    return {"k_res": k_res, "ratios": list(map(float, ratios)), "thrust": thrust.tolist(),
+    return {"ratios": list(map(float, ratios)), "thrust": thrust.tolist(),
             "pitch_amplitude": [r["pitch_amplitude"] for r in runs], "pitch_phase": phase.tolist(),
-            "peak_ratio": peak, "peak_index": i, "quadrature_ratio": quad, "runs": runs}
+            "peak_ratio": peak, "peak_index": i, "quadrature_ratio": quad}
 
 
 DEFAULTS = {"heave": 0.25, "frequency": 1.0, "re": 150.0, "thickness": 0.12, "density": 1.0, "cells_per_c": 32,
@@ -148,48 +163,76 @@ NOTES = {"heave": "heave amplitude h0 of the leading edge, in chords c", "freque
          "n_ratios": "stiffnesses in the sweep, geometrically spaced", "float64": "double precision"}
 
 
+MEASURE_PERIODS = 2.0  # the last periods of each run, over which thrust and pitch are measured
+
+
 def _run(out_dir: Path, params: dict, progress: bool = True) -> dict:
     from finray.cases.vacuum import check_positive, summary, write_summary
+    from finray.io.output import write_csv
 
     check_positive(params, "flapping-plate", "heave", "frequency", "re", "thickness", "density", "cells_per_c",
                    "periods", "steps_per_period", "ratio_min", "ratio_max", "n_ratios")
     p = dict(params)
     ratios = np.geomspace(p.pop("ratio_min"), p.pop("ratio_max"), int(p.pop("n_ratios")))
     t0 = time.perf_counter()
-    res = stiffness_sweep(tuple(ratios), **p)
+    res = stiffness_sweep(tuple(ratios), measure_periods=MEASURE_PERIODS, **p)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    headline = {k: res[k] for k in ("k_res", "ratios", "thrust", "pitch_amplitude", "pitch_phase", "peak_ratio",
-                                    "quadrature_ratio")}
+    # one block of rows per stiffness: k / k_res, t, heave, pitch, tether force
+    rows = [np.column_stack([np.full_like(run["series"]["t"], r), *run["series"].values()])
+            for r, run in zip(res["ratios"], res["runs"])]
+    write_csv(out_dir / "timeseries.csv", ["k_ratio", *res["runs"][0]["series"]], np.concatenate(rows))
+    headline = {"k_res": res["k_res"]}
     write_summary(out_dir, summary("flapping-plate", params, headline, time.perf_counter() - t0))
     return report(out_dir)
 
 
 def report(out_dir: Path) -> dict:
-    """The plot from the folder's ``summary.json`` headline (``finray plot DIR``); rewrites it with its
-    reference and plot names."""
-    import json
-
-    from finray.cases.vacuum import write_summary
-    from finray.errors import CaseError
+    """Thrust, pitch response and resonance from the folder's ``timeseries.csv`` (``finray plot
+    DIR``), its plots, and ``summary.json`` with them."""
+    from finray.cases.vacuum import read_run, write_summary
 
     out_dir = Path(out_dir)
-    try:
-        data = json.loads((out_dir / "summary.json").read_text(encoding="utf-8"))
-        head = data["headline"]
-        res = {k: head[k] for k in ("ratios", "thrust", "pitch_amplitude")}
-        res["quadrature_ratio"] = float(head["quadrature_ratio"] if head["quadrature_ratio"] is not None
-                                        else "nan")
-        if not (len(res["ratios"]) == len(res["thrust"]) == len(res["pitch_amplitude"]) > 0):
-            raise ValueError("headline lists of different lengths")
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise CaseError(f"{out_dir}: not a readable flapping-plate run folder ({exc})") from None
+    data, params, table = read_run(out_dir, "flapping-plate")
+    ratios = list(dict.fromkeys(table["k_ratio"].tolist()))  # in the order of the runs
+    runs = []
+    for r in ratios:
+        m = table["k_ratio"] == r
+        runs.append(_measure(table["t"][m], table["pitch"][m], table["tether_x"][m], params["frequency"],
+                             MEASURE_PERIODS))
+    res = _resonance(ratios, runs)
+    k_res = resonant_stiffness(2 * math.pi * params["frequency"], thickness=params["thickness"],
+                               density=params["density"])
+    data["headline"] = {"k_res": k_res, **{k: res[k] for k in ("ratios", "thrust", "pitch_amplitude", "pitch_phase",
+                                                               "peak_ratio", "quadrature_ratio")}}
     data["reference"] = {"peak_ratio": "at the resonance (quadrature_ratio): thrust peaks at the fluid-loaded "
                                        "natural frequency",
                          "source": "Moore 2014 JFM 757; Floryan & Rowley 2018 JFM 853; Spagnolie et al. 2010"}
-    data["plots"] = [_plot(out_dir, res).name]
+    data["plots"] = [_plot(out_dir, res).name, _plot_pitch(out_dir, table, ratios, params["frequency"]).name]
     write_summary(out_dir, data)
     return data
+
+
+def _plot_pitch(out_dir: Path, table: dict, ratios: list, frequency: float) -> Path:
+    from finray.io.plots import _plt, save_figure
+
+    plt = _plt()
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(7, 5.4), sharex=True)
+    for i, r in enumerate(ratios):
+        m = table["k_ratio"] == r
+        t = table["t"][m] * frequency
+        ax.plot(t, table["pitch"][m], lw=0.9, color=f"C{i % 10}", label=f"k = {r:.3g} k_res")
+        bx.plot(t, table["tether_x"][m], lw=0.7, color=f"C{i % 10}")
+    m = table["k_ratio"] == ratios[0]
+    ax.plot(table["t"][m] * frequency, table["heave"][m], color="k", lw=0.8, ls=":", label="heave (c)")
+    ax.set_ylabel("pitch (rad)")
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+    bx.set_ylabel("thrust: tether x force")
+    bx.set_xlabel("t f")
+    bx.grid(alpha=0.3)
+    ax.set_title("heaved plate on a torsional spring: pitch and thrust against time")
+    return save_figure(fig, out_dir / "pitch.png")
 
 
 def _plot(out_dir: Path, res: dict) -> Path:
