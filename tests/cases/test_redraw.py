@@ -38,6 +38,8 @@ def test_plot_redraws_the_same_headline_and_plots(name, tmp_path, capsys):
     assert set(after["headline"]) == set(before["headline"])
     for k, v in before["headline"].items():
         assert after["headline"][k] == (v if v is None else pytest.approx(v, rel=1e-8, abs=1e-12)), k
+    if name == "oscillating-cylinder":  # a run of 1.2 periods is fitted over its second half
+        assert after["headline"]["fit_periods"] == pytest.approx(0.6)
     assert main(["resume", str(out)]) == 2
     assert f"nothing to resume; finray plot {out} redraws" in capsys.readouterr().err
 

@@ -164,6 +164,11 @@ NOTES = {"beta": "Stokes number D^2 f / nu", "kc": "Keulegan-Carpenter number U_
 FIT_PERIODS = 2.0  # periods of the least-squares fit, the last ones of the run
 
 
+def _fit_periods(params: dict) -> float:
+    """The last two periods, or the second half of a run shorter than four (the start is a transient)."""
+    return min(FIT_PERIODS, float(params["periods"]) / 2)
+
+
 def _run(out_dir: Path, params: dict, progress: bool = True) -> dict:
     from finray.cases.vacuum import check_positive, summary, write_summary
     from finray.io.output import write_csv
@@ -171,7 +176,7 @@ def _run(out_dir: Path, params: dict, progress: bool = True) -> dict:
     check_positive(params, "oscillating-cylinder", "beta", "kc", "cells_per_d", "box", "periods",
                    "steps_per_period")
     t0 = time.perf_counter()
-    result, series = _simulate(**params, fit_periods=FIT_PERIODS)
+    result, series = _simulate(**params, fit_periods=_fit_periods(params))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_csv(out_dir / "timeseries.csv", list(series), np.stack(list(series.values()), axis=1))
@@ -181,7 +186,7 @@ def _run(out_dir: Path, params: dict, progress: bool = True) -> dict:
 
 def report(out_dir: Path) -> dict:
     """Coefficients and the force plot from the folder's ``timeseries.csv`` and ``summary.json``
-    (``finray plot DIR``): the fit of the module docstring over the last two periods."""
+    (``finray plot DIR``): the fit of the module docstring over the last two periods (``fit_periods``)."""
     from finray.cases.vacuum import read_run, write_summary
 
     out_dir = Path(out_dir)
@@ -189,7 +194,8 @@ def report(out_dir: Path) -> dict:
     beta = float(params["beta"])
     T = 1.0 / (beta * 0.01)  # D = 1, nu = 0.01: f = beta nu / D^2
     head = dict(data.get("headline") or {})
-    head.update(_coefficients(series, T, FIT_PERIODS))
+    head["fit_periods"] = _fit_periods(params)
+    head.update(_coefficients(series, T, head["fit_periods"]))
     ca, cv = stokes_coefficients(beta)
     head["ca_stokes"], head["cv_stokes"] = ca, cv
     data["headline"] = head
@@ -213,7 +219,7 @@ def _plot(out_dir: Path, series: dict, T: float, ca: float, cv: float, head: dic
     ax.plot(t, series["f_projection"], lw=0.8, ls="--", label=f"projection (C_a {head['ca_projection']:.3f}, "
                                                               f"C_v {head['cv_projection']:.3f})")
     ax.plot(t, stokes, color="k", lw=0.8, ls=":", label=f"Stokes 1851 (C_a {ca:.3f}, C_v {cv:.3f})")
-    ax.axvspan(max(t[-1] - FIT_PERIODS, t[0]), t[-1], color="grey", alpha=0.12, label="fitted periods")
+    ax.axvspan(t[-1] - head["fit_periods"], t[-1], color="grey", alpha=0.12, label="fitted periods")
     ax.set_xlabel("t / T")
     ax.set_ylabel("in-line force (rho D^2 units)")
     ax.set_title("oscillating cylinder in fluid at rest")
