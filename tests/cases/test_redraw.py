@@ -55,6 +55,25 @@ def test_a_folder_that_lost_its_timeseries_is_named(tmp_path, capsys):
     assert "Traceback" not in err
 
 
+@pytest.mark.parametrize("lose,message", [
+    ("column", "no column 'angle' in timeseries.csv"),
+    ("parameter", "no parameter 'omega' in summary.json"),
+])
+def test_a_folder_with_a_column_or_a_parameter_lost_names_it(lose, message, tmp_path, capsys):
+    out = tmp_path / "vac"
+    assert main(["run", "three-link-vacuum", "--quick", "--quiet", "--out", str(out), *RUNS["three-link-vacuum"]]) == 0
+    if lose == "column":
+        csv = out / "timeseries.csv"
+        csv.write_text(csv.read_text().replace("angle", "angel", 1))
+    else:
+        data = json.loads((out / "summary.json").read_text())
+        del data["parameters"]["omega"]
+        (out / "summary.json").write_text(json.dumps(data))
+    capsys.readouterr()
+    assert main(["plot", str(out)]) == 2
+    assert message in capsys.readouterr().err
+
+
 def test_a_case_without_a_reporter_says_its_plots_are_not_redrawn(tmp_path, capsys, monkeypatch):
     from finray.cases.vacuum import finish
 

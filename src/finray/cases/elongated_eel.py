@@ -102,7 +102,7 @@ def run(out_dir: Path, params: dict, progress: bool = True) -> dict:
 def report(out_dir: Path) -> dict:
     """Headline and plots from the folder's ``timeseries.csv`` and ``summary.json`` (``finray plot DIR``)."""
     out_dir = Path(out_dir)
-    old, params, table = read_run(out_dir, "elongated-eel")
+    old, params, table = read_run(out_dir, "elongated-eel", tuple(DEFAULTS), ("t", "com_x"))
     wall = old["wall_time_s"]
     T, length = params["period"], params["length"]
     t, cx = table["t"], table["com_x"]

@@ -193,7 +193,8 @@ def report(out_dir: Path) -> dict:
     from finray.cases.vacuum import read_run, write_summary
 
     out_dir = Path(out_dir)
-    data, params, table = read_run(out_dir, "flapping-plate")
+    data, params, table = read_run(out_dir, "flapping-plate", tuple(DEFAULTS),
+                                   ("k_ratio", "t", "heave", "pitch", "tether_x"))
     ratios = list(dict.fromkeys(table["k_ratio"].tolist()))  # in the order of the runs
     runs = []
     for r in ratios:

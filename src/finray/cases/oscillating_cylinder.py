@@ -190,7 +190,8 @@ def report(out_dir: Path) -> dict:
     from finray.cases.vacuum import read_run, write_summary
 
     out_dir = Path(out_dir)
-    data, params, series = read_run(out_dir, "oscillating-cylinder")
+    data, params, series = read_run(out_dir, "oscillating-cylinder", tuple(DEFAULTS),
+                                    ("t", "u", "dudt", "f_surface", "f_pressure", "f_projection"))
     beta = float(params["beta"])
     T = 1.0 / (beta * 0.01)  # D = 1, nu = 0.01: f = beta nu / D^2
     head = dict(data.get("headline") or {})

@@ -55,7 +55,8 @@ def run(out_dir: Path, params: dict, progress: bool = True) -> dict:
 def report(out_dir: Path) -> dict:
     """Headline and plots from the folder's ``timeseries.csv`` and ``summary.json`` (``finray plot DIR``)."""
     out_dir = Path(out_dir)
-    old, params, table = read_run(out_dir, "three-link-vacuum")
+    old, params, table = read_run(out_dir, "three-link-vacuum", tuple(DEFAULTS),
+                                 ("angle", "x", "y", "com_x", "com_y"))
     T = 2 * math.pi / params["omega"]
     ang = table["angle"]
     com = np.stack([table["com_x"], table["com_y"]], axis=1)

@@ -108,10 +108,13 @@ def read_timeseries(out_dir: Path) -> dict:
     return {k: np.array([float(r[i]) for r in rows[1:]]) for i, k in enumerate(rows[0])}
 
 
-def read_run(out_dir: Path, case: str) -> tuple[dict, dict, dict]:
+def read_run(out_dir: Path, case: str, parameters=(), columns=()) -> tuple[dict, dict, dict]:
     """``(summary, parameters, timeseries columns)`` of a finished run folder of ``case``, for its
-    reporter; a folder that cannot be read is a :class:`CaseError` naming what is missing."""
+    reporter; a folder that cannot be read, or lacks one of the named ``parameters`` (in
+    ``summary.json``) or ``columns`` (in ``timeseries.csv``), is a :class:`CaseError` naming what
+    is missing."""
     out_dir = Path(out_dir)
+    bad = f"{out_dir}: not a readable {case} run folder"
     try:
         old = json.loads((out_dir / "summary.json").read_text(encoding="utf-8"))
         params = old["parameters"]
@@ -119,9 +122,13 @@ def read_run(out_dir: Path, case: str) -> tuple[dict, dict, dict]:
             raise KeyError("parameters" if not isinstance(params, dict) else "wall_time_s")
         table = read_timeseries(out_dir)
     except (OSError, ValueError, KeyError, IndexError, TypeError) as exc:
-        raise CaseError(f"{out_dir}: not a readable {case} run folder ({exc})") from None
+        raise CaseError(f"{bad} ({exc})") from None
     if not table or len(next(iter(table.values()))) < 2:
-        raise CaseError(f"{out_dir}: not a readable {case} run folder (timeseries.csv has fewer than two rows)")
+        raise CaseError(f"{bad} (timeseries.csv has fewer than two rows)")
+    lost = [f"parameter {k!r} in summary.json" for k in parameters if k not in params]
+    lost += [f"column {k!r} in timeseries.csv" for k in columns if k not in table]
+    if lost:
+        raise CaseError(f"{bad} (no {', no '.join(lost)})")
     return old, params, table
 
 
