@@ -23,7 +23,10 @@ RUNS = {
 @pytest.mark.parametrize("name", sorted(RUNS))
 def test_plot_redraws_the_same_headline_and_plots(name, tmp_path, capsys):
     out = tmp_path / name
-    assert main(["run", name, "--quick", "--quiet", "--out", str(out), *RUNS[name]]) == 0
+    assert main(["run", name, "--quick", "--out", str(out), *RUNS[name]]) == 0
+    progress = capsys.readouterr().err.split("\r")  # the run's progress line, redrawn on stderr
+    label = {"flapping-plate": "flapping-plate k = 0.25 k_res (1/2) t = "}.get(name, f"{name} t = ")
+    assert any(p.strip().startswith(label) and "100.0%" in p and "ETA" in p for p in progress)
     before = json.loads((out / "summary.json").read_text())
     assert before["plots"]
     for p in before["plots"]:

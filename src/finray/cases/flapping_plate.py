@@ -57,14 +57,16 @@ def resonant_stiffness(omega: float, c: float = 1.0, thickness: float = 0.12, de
 def flapping_plate(stiffness: float, heave: float = 0.25, frequency: float = 1.0, re: float = 150.0,
                    thickness: float = 0.12, density: float = 1.0, cells_per_c: int = 20, domain=(8.0, 6.0),
                    periods: float = 4.0, steps_per_period: int = 200, measure_periods: float = 2.0,
-                   float64: bool = False) -> dict:
+                   float64: bool = False, progress=None) -> dict:
     """One tethered run: mean thrust and pitch response over the last ``measure_periods``.
 
     ``re = U c / nu`` with the peak heave speed ``U = 2 pi f h0``. Thrust is the mean
     hydrodynamic force along -x (the plate trails along +x) on the whole swimmer, from the
     tether's constraint force: ``F_h = -F_tether`` on average (no mean acceleration).
-    ``series``: time, heave, pitch and the tether's x force at each step end.
+    ``series``: time, heave, pitch and the tether's x force at each step end. ``progress``:
+    ``progress(t, t_end, steps)`` after each chunk (:class:`finray.runner.ProgressLine`).
     """
+    from finray.cases.oscillating_cylinder import _chunk_progress
     from finray import coupling
     from finray.bodies import geometry as geo
     from finray.fluid import flow
@@ -94,7 +96,7 @@ def flapping_plate(stiffness: float, heave: float = 0.25, frequency: float = 1.0
     n_steps = int(round(periods * steps_per_period))
     t0 = time.perf_counter()
     cs, infos = coupling.simulate_coupled(model, shapes, grid, prm, initial_state(model), dt, n_steps,
-                                          chunk=min(n_steps, 200))
+                                          chunk=min(n_steps, 200), callback=_chunk_progress(progress, n_steps * dt))
     wall = time.perf_counter() - t0
     t = np.concatenate([np.asarray(i.state.t) for i in infos])
     q = np.concatenate([np.asarray(i.state.q)[:, 1] for i in infos])
@@ -118,11 +120,21 @@ def _measure(t, q, tether, frequency: float, measure_periods: float) -> dict:
             "pitch_phase": float(math.atan2(b1, a1)), "pitch_max": float(np.max(np.abs(q[m])))}
 
 
-def stiffness_sweep(ratios=(0.25, 0.5, 1.0, 2.0, 4.0), **kw) -> dict:
-    """Runs at ``k = ratio * k_res``; the ratio of the thrust maximum (parabola in log k through the best point)."""
+def stiffness_sweep(ratios=(0.25, 0.5, 1.0, 2.0, 4.0), show_progress: bool = False, **kw) -> dict:
+    """Runs at ``k = ratio * k_res``; the ratio of the thrust maximum (parabola in log k through the best point).
+    ``show_progress``: a progress line on stderr for each run."""
+    from finray.runner import ProgressLine
+
     omega = 2 * math.pi * kw.get("frequency", 1.0)
     k_res = resonant_stiffness(omega, thickness=kw.get("thickness", 0.12), density=kw.get("density", 1.0))
-    runs = [flapping_plate(r * k_res, **kw) for r in ratios]
+    runs = []
+    for i, r in enumerate(ratios):
+        line = ProgressLine(f"flapping-plate k = {r:.3g} k_res ({i + 1}/{len(ratios)})") if show_progress else None
+        try:
+            runs.append(flapping_plate(r * k_res, progress=line, **kw))
+        finally:
+            if line is not None:
+                line.close()
     return {"k_res": k_res, **_resonance(ratios, runs), "runs": runs}
 
 
@@ -175,7 +187,7 @@ def _run(out_dir: Path, params: dict, progress: bool = True) -> dict:
     p = dict(params)
     ratios = np.geomspace(p.pop("ratio_min"), p.pop("ratio_max"), int(p.pop("n_ratios")))
     t0 = time.perf_counter()
-    res = stiffness_sweep(tuple(ratios), measure_periods=MEASURE_PERIODS, **p)
+    res = stiffness_sweep(tuple(ratios), show_progress=progress, measure_periods=MEASURE_PERIODS, **p)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     # one block of rows per stiffness: k / k_res, t, heave, pitch, tether force

@@ -27,6 +27,7 @@ import numpy as np
 from finray.cases import Case, register
 from finray.cases.vacuum import check_positive, summary, write_summary
 from finray.errors import CaseError
+from finray.runner import ProgressLine
 
 __all__ = ["REFERENCES", "RANGES", "compare", "save_restart", "load_restart", "restart_meta", "CHECKPOINT"]
 
@@ -130,39 +131,7 @@ def _check(name: str, positive=(), whole=(), choices=None, at_most=None, at_leas
     return validate
 
 
-class _ProgressLine:
-    """``progress(t, t_end, steps)`` for a validation run: one ``\\r`` line on stderr with the
-    simulated time, a bar, steps per second and the ETA. The first chunk includes compiling the
-    step, so the rate and the ETA are measured from its end on (``--:--`` until then)."""
-
-    def __init__(self, name: str, stream=None):
-        self.name, self.stream = name, stream or sys.stderr
-        self.first = None  # (wall, t, steps) at the end of the first chunk
-        self.shown = False
-
-    def __call__(self, t: float, t_end: float, steps: int) -> None:
-        from finray.runner import _clock
-
-        now = time.perf_counter()
-        frac = min(1.0, max(0.0, t / t_end)) if t_end > 0 else 1.0
-        rate, eta = "", math.inf
-        if self.first is None:
-            self.first = (now, t, steps)
-        elif now > self.first[0] and t > self.first[1]:
-            w0, t0, s0 = self.first
-            rate = f"  {(steps - s0) / (now - w0):7.0f} steps/s"
-            eta = (now - w0) / (t - t0) * max(0.0, t_end - t)
-        n = min(20, int(20 * frac + 1e-3))
-        self.stream.write(f"\r  {self.name} t = {t:.3f} / {t_end:.3f} [{'#' * n}{'.' * (20 - n)}] "
-                          f"{100 * frac:5.1f}%{rate}  ETA {_clock(eta)} ")
-        self.stream.flush()
-        self.shown = True
-
-    def close(self) -> None:
-        if self.shown:
-            self.stream.write("\n")
-            self.stream.flush()
-            self.shown = False
+_ProgressLine = ProgressLine  # the validation runs' line (tests patch it here)
 
 
 # --------------------------------------------------------------------------- tables and plots

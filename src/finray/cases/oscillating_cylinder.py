@@ -67,8 +67,9 @@ def oscillating_cylinder(beta: float = 10.0, kc: float = 0.5, cells_per_d: int =
 
 
 def _simulate(beta: float, kc: float, cells_per_d: int, box: float, periods: float, steps_per_period: int,
-              fit_periods: float, float64: bool, half: bool) -> tuple[dict, dict]:
+              fit_periods: float, float64: bool, half: bool, progress=None) -> tuple[dict, dict]:
     """``(results, time series)`` of one run: the series are the columns of ``timeseries.csv``.
+    ``progress``: ``progress(t, t_end, steps)`` after each chunk (:class:`finray.runner.ProgressLine`).
 
     ``half``: compute the half ``y >= 0`` of the box, the plane of the oscillation a symmetry
     plane (a slip face, ``simulate_coupled(symmetry=("y-",))``): the same discrete problem as
@@ -109,7 +110,8 @@ def _simulate(beta: float, kc: float, cells_per_d: int, box: float, periods: flo
     n_steps = int(round(periods * steps_per_period))
     t0 = time.perf_counter()
     cs, infos = coupling.simulate_coupled(model, (geo.Circle(D / 2),), grid, prm, initial_state(model), dt, n_steps,
-                                          chunk=min(200, n_steps), symmetry=("y-",) if half else ())
+                                          chunk=min(200, n_steps), symmetry=("y-",) if half else (),
+                                          callback=_chunk_progress(progress, n_steps * dt))
     wall = time.perf_counter() - t0
     t = np.concatenate([np.asarray(i.state.t) for i in infos])
     u = np.concatenate([np.asarray(i.state.velocity)[:, 1] for i in infos])
@@ -132,6 +134,20 @@ def _simulate(beta: float, kc: float, cells_per_d: int, box: float, periods: flo
     out["max_divergence"] = float(max(np.max(np.asarray(i.max_div)) for i in infos))
     out["ns_per_cell_step"] = wall / n_steps / grid.ncells * 1e9
     return out, series
+
+
+def _chunk_progress(progress, t_end: float):
+    """A ``simulate_coupled`` callback that passes the time and the steps done to ``progress``."""
+    if progress is None:
+        return None
+    done = [0]
+
+    def callback(cs, info):
+        t = np.asarray(info.state.t)
+        done[0] += t.shape[0]
+        progress(float(t[-1]), t_end, done[0])
+
+    return callback
 
 
 def _coefficients(series: dict, T: float, fit_periods: float) -> dict:
@@ -175,8 +191,15 @@ def _run(out_dir: Path, params: dict, progress: bool = True) -> dict:
 
     check_positive(params, "oscillating-cylinder", "beta", "kc", "cells_per_d", "box", "periods",
                    "steps_per_period")
+    from finray.runner import ProgressLine
+
     t0 = time.perf_counter()
-    result, series = _simulate(**params, fit_periods=_fit_periods(params))
+    line = ProgressLine("oscillating-cylinder") if progress else None
+    try:
+        result, series = _simulate(**params, fit_periods=_fit_periods(params), progress=line)
+    finally:
+        if line is not None:
+            line.close()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_csv(out_dir / "timeseries.csv", list(series), np.stack(list(series.values()), axis=1))
