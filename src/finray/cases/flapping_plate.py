@@ -230,7 +230,7 @@ def _plot_pitch(out_dir: Path, table: dict, ratios: list, frequency: float) -> P
     from finray.io.plots import _plt, save_figure
 
     plt = _plt()
-    fig, (ax, bx) = plt.subplots(2, 1, figsize=(7, 5.4), sharex=True)
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(8.4, 5.4), sharex=True)
     for i, r in enumerate(ratios):
         m = table["k_ratio"] == r
         t = table["t"][m] * frequency
@@ -239,7 +239,7 @@ def _plot_pitch(out_dir: Path, table: dict, ratios: list, frequency: float) -> P
     m = table["k_ratio"] == ratios[0]
     ax.plot(table["t"][m] * frequency, table["heave"][m], color="k", lw=0.8, ls=":", label="heave (c)")
     ax.set_ylabel("pitch (rad)")
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.grid(alpha=0.3)
     bx.set_ylabel("thrust: tether x force")
     bx.set_xlabel("t f")
