@@ -38,6 +38,8 @@ import numpy as np
 
 __all__ = ["stokes_coefficients", "oscillating_cylinder"]
 
+NU = 0.01  # kinematic viscosity, with D = 1 and rho = 1: beta = D^2 f / nu sets the period
+
 
 def stokes_coefficients(beta: float) -> tuple[float, float]:
     """``(C_a, C_v)`` of Stokes' (1851) oscillating cylinder at Stokes number ``beta = D^2 f / nu``."""
@@ -82,7 +84,7 @@ def _simulate(beta: float, kc: float, cells_per_d: int, box: float, periods: flo
     from finray.mbd.model import Base
     from finray.mbd.motion import Sinusoid
 
-    D, nu = 1.0, 0.01
+    D, nu = 1.0, NU
     f = beta * nu / D ** 2
     T, omega = 1.0 / f, 2 * math.pi * f
     amp = kc * D / (2 * math.pi)  # KC = U_max T / D = 2 pi A / D
@@ -216,7 +218,7 @@ def report(out_dir: Path) -> dict:
     data, params, series = read_run(out_dir, "oscillating-cylinder", tuple(DEFAULTS),
                                     ("t", "u", "dudt", "f_surface", "f_pressure", "f_projection"))
     beta = float(params["beta"])
-    T = 1.0 / (beta * 0.01)  # D = 1, nu = 0.01: f = beta nu / D^2
+    T = 1.0 / (beta * NU)  # f = beta nu / D^2 with D = 1
     head = dict(data.get("headline") or {})
     head["fit_periods"] = _fit_periods(params)
     head.update(_coefficients(series, T, head["fit_periods"]))
