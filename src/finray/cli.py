@@ -10,7 +10,9 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from finray.errors import FinrayError
@@ -479,19 +481,45 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM outside a run that handles it (a run without checkpoints, a plot)."""
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM stops the command the way Ctrl-C does, with a message, instead of ending the
+    process silently; a checkpointing run installs its own handler while it runs."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise _Terminated
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     from finray.errors import RunInterrupted
 
     try:
-        return args.func(args)
+        with _sigterm_as_interrupt():
+            return args.func(args)
     except RunInterrupted as exc:
         print(f"finray: {exc}", file=sys.stderr)
         return 128 + (exc.signum or 2)
     except FinrayError as exc:
         print(f"finray: error: {exc}", file=sys.stderr)
         return 2
+    except _Terminated:
+        print("\nfinray: stopped by SIGTERM", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         print("finray: interrupted", file=sys.stderr)
         return 130

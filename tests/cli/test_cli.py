@@ -188,3 +188,22 @@ def test_drag_and_plate_benchmarks_bad_input(script, args, says):
     """``benchmarks/pufferfish_drag.py``, ``thin_plate.py`` and ``fluid_step.py --sphere``: a bad
     number stops with one line naming the option and the value, before anything is run."""
     _assert_benchmark_refuses(script, args, says)
+
+
+def test_sigterm_stops_a_run_without_checkpoints_with_a_message(tmp_path):
+    """A case that keeps no checkpoint (three-link-vacuum) stopped by SIGTERM says so and exits
+    with 128 + 15, instead of ending silently."""
+    import signal
+    import time
+
+    p = subprocess.Popen([sys.executable, "-m", "finray.cli", "run", "three-link-vacuum", "--out",
+                          str(tmp_path / "long"), "--set", "periods=100000"],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    seen = ""
+    deadline = time.monotonic() + 120
+    while "steps/s" not in seen and time.monotonic() < deadline:  # the progress line: it is running
+        seen += p.stderr.read(1)
+    p.send_signal(signal.SIGTERM)
+    err = seen + p.stderr.read()
+    assert p.wait(timeout=60) == 128 + signal.SIGTERM
+    assert "finray: stopped by SIGTERM" in err and "Traceback" not in err
