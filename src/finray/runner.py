@@ -307,6 +307,17 @@ class ProgressLine:
         self.stream.flush()
         self.shown = True
 
+    def chunk_callback(self, t_end: float):
+        """A :func:`finray.coupling.simulate_coupled` callback that shows the line after each chunk."""
+        done = [0]
+
+        def callback(cs, info):
+            t = np.asarray(info.state.t)
+            done[0] += t.shape[0]
+            self(float(t[-1]), t_end, done[0])
+
+        return callback
+
     def close(self) -> None:
         if self.shown:
             self.stream.write("\n")

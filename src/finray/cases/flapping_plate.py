@@ -64,9 +64,8 @@ def flapping_plate(stiffness: float, heave: float = 0.25, frequency: float = 1.0
     hydrodynamic force along -x (the plate trails along +x) on the whole swimmer, from the
     tether's constraint force: ``F_h = -F_tether`` on average (no mean acceleration).
     ``series``: time, heave, pitch and the tether's x force at each step end. ``progress``:
-    ``progress(t, t_end, steps)`` after each chunk (:class:`finray.runner.ProgressLine`).
+    a :class:`finray.runner.ProgressLine` shown after each chunk.
     """
-    from finray.cases.oscillating_cylinder import _chunk_progress
     from finray import coupling
     from finray.bodies import geometry as geo
     from finray.fluid import flow
@@ -96,7 +95,8 @@ def flapping_plate(stiffness: float, heave: float = 0.25, frequency: float = 1.0
     n_steps = int(round(periods * steps_per_period))
     t0 = time.perf_counter()
     cs, infos = coupling.simulate_coupled(model, shapes, grid, prm, initial_state(model), dt, n_steps,
-                                          chunk=min(n_steps, 200), callback=_chunk_progress(progress, n_steps * dt))
+                                          chunk=min(n_steps, 200),
+                                          callback=progress.chunk_callback(n_steps * dt) if progress else None)
     wall = time.perf_counter() - t0
     t = np.concatenate([np.asarray(i.state.t) for i in infos])
     q = np.concatenate([np.asarray(i.state.q)[:, 1] for i in infos])

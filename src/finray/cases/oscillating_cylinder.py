@@ -71,7 +71,7 @@ def oscillating_cylinder(beta: float = 10.0, kc: float = 0.5, cells_per_d: int =
 def _simulate(beta: float, kc: float, cells_per_d: int, box: float, periods: float, steps_per_period: int,
               fit_periods: float, float64: bool, half: bool, progress=None) -> tuple[dict, dict]:
     """``(results, time series)`` of one run: the series are the columns of ``timeseries.csv``.
-    ``progress``: ``progress(t, t_end, steps)`` after each chunk (:class:`finray.runner.ProgressLine`).
+    ``progress``: a :class:`finray.runner.ProgressLine` shown after each chunk.
 
     ``half``: compute the half ``y >= 0`` of the box, the plane of the oscillation a symmetry
     plane (a slip face, ``simulate_coupled(symmetry=("y-",))``): the same discrete problem as
@@ -113,7 +113,7 @@ def _simulate(beta: float, kc: float, cells_per_d: int, box: float, periods: flo
     t0 = time.perf_counter()
     cs, infos = coupling.simulate_coupled(model, (geo.Circle(D / 2),), grid, prm, initial_state(model), dt, n_steps,
                                           chunk=min(200, n_steps), symmetry=("y-",) if half else (),
-                                          callback=_chunk_progress(progress, n_steps * dt))
+                                          callback=progress.chunk_callback(n_steps * dt) if progress else None)
     wall = time.perf_counter() - t0
     t = np.concatenate([np.asarray(i.state.t) for i in infos])
     u = np.concatenate([np.asarray(i.state.velocity)[:, 1] for i in infos])
@@ -136,20 +136,6 @@ def _simulate(beta: float, kc: float, cells_per_d: int, box: float, periods: flo
     out["max_divergence"] = float(max(np.max(np.asarray(i.max_div)) for i in infos))
     out["ns_per_cell_step"] = wall / n_steps / grid.ncells * 1e9
     return out, series
-
-
-def _chunk_progress(progress, t_end: float):
-    """A ``simulate_coupled`` callback that passes the time and the steps done to ``progress``."""
-    if progress is None:
-        return None
-    done = [0]
-
-    def callback(cs, info):
-        t = np.asarray(info.state.t)
-        done[0] += t.shape[0]
-        progress(float(t[-1]), t_end, done[0])
-
-    return callback
 
 
 def _coefficients(series: dict, T: float, fit_periods: float) -> dict:
