@@ -242,7 +242,7 @@ def test_an_interrupted_validation_run_resumes_to_the_uninterrupted_result(tmp_p
     args = ["--set", "res=4", "--set", "t_end=3", "--set", "lx=8", "--set", "ly=6", "--set", "upstream=3"]
     assert main(["run", "cylinder-re100", "--out", str(tmp_path / "a"), *args]) == 0
     calls = [0]
-    line = fluid_benchmarks._ProgressLine.__call__
+    line = fluid_benchmarks.ProgressLine.__call__
 
     def progress(self, t, t_end, steps):
         calls[0] += 1
@@ -250,7 +250,7 @@ def test_an_interrupted_validation_run_resumes_to_the_uninterrupted_result(tmp_p
             os.kill(os.getpid(), signal.SIGTERM)
         line(self, t, t_end, steps)
 
-    monkeypatch.setattr(fluid_benchmarks._ProgressLine, "__call__", progress)
+    monkeypatch.setattr(fluid_benchmarks.ProgressLine, "__call__", progress)
     out = tmp_path / "b"
     assert main(["run", "cylinder-re100", "--out", str(out), *args]) == 128 + signal.SIGTERM
     err = capsys.readouterr().err
@@ -268,7 +268,7 @@ def test_an_interrupted_validation_run_resumes_to_the_uninterrupted_result(tmp_p
     captured = capsys.readouterr()
     assert json.loads(captured.out)["finished"] is False and "forces.png" in captured.err
     assert (out / "forces.png").stat().st_size > 0 and not (out / "summary.json").exists()
-    monkeypatch.setattr(fluid_benchmarks._ProgressLine, "__call__", line)
+    monkeypatch.setattr(fluid_benchmarks.ProgressLine, "__call__", line)
     assert main(["resume", str(out), "--periods", "2"]) == 2
     assert "is a fluid validation run: --periods does not apply" in capsys.readouterr().err
     assert main(["resume", str(out)]) == 0

@@ -194,8 +194,8 @@ def _run(out_dir: Path, params: dict, progress: bool = True) -> dict:
     rows = [np.column_stack([np.full_like(run["series"]["t"], r), *run["series"].values()])
             for r, run in zip(res["ratios"], res["runs"])]
     write_csv(out_dir / "timeseries.csv", ["k_ratio", *res["runs"][0]["series"]], np.concatenate(rows))
-    headline = {"k_res": res["k_res"]}
-    write_summary(out_dir, summary("flapping-plate", params, headline, time.perf_counter() - t0))
+    # the parameters and wall time; report measures the headline from timeseries.csv
+    write_summary(out_dir, summary("flapping-plate", params, {}, time.perf_counter() - t0))
     return report(out_dir)
 
 

@@ -131,9 +131,6 @@ def _check(name: str, positive=(), whole=(), choices=None, at_most=None, at_leas
     return validate
 
 
-_ProgressLine = ProgressLine  # the validation runs' line (tests patch it here)
-
-
 # --------------------------------------------------------------------------- tables and plots
 
 def _read_csv(path: Path) -> dict:
@@ -534,7 +531,7 @@ def _runner(spec: _Flow):
             else:
                 _remove_snapshots(out)
             restart["on_chunk"] = saver
-        line = _ProgressLine(spec.name) if progress else None
+        line = ProgressLine(spec.name) if progress else None
         t0 = time.perf_counter()
         try:
             with _stop_on_signals(flag, progress):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import sys
 import time
@@ -13,12 +12,13 @@ import numpy as np
 
 import finray
 from finray.errors import CaseError
+from finray.io.hdf5 import read_csv_columns
 from finray.io.output import timeseries_columns, write_csv, write_json
 from finray.mbd import Model, State, simulate
 from finray.mbd.integrate import Record
 from finray.mbd import kinematics
 
-__all__ = ["run_model", "records_table", "check_positive", "read_timeseries", "read_run", "finish"]
+__all__ = ["run_model", "records_table", "check_positive", "read_run", "finish"]
 
 
 def check_positive(params: dict, case: str, *names: str):
@@ -101,13 +101,6 @@ def run_model(model: Model, state: State, out_dir: Path, dt: float, n_steps: int
     return recs, wall
 
 
-def read_timeseries(out_dir: Path) -> dict:
-    """``timeseries.csv`` of a run folder as named columns."""
-    with open(Path(out_dir) / "timeseries.csv") as f:
-        rows = list(csv.reader(f))
-    return {k: np.array([float(r[i]) for r in rows[1:]]) for i, k in enumerate(rows[0])}
-
-
 def read_run(out_dir: Path, case: str, parameters=(), columns=()) -> tuple[dict, dict, dict]:
     """``(summary, parameters, timeseries columns)`` of a finished run folder of ``case``, for its
     reporter; a folder that cannot be read, or lacks one of the named ``parameters`` (in
@@ -120,7 +113,9 @@ def read_run(out_dir: Path, case: str, parameters=(), columns=()) -> tuple[dict,
         params = old["parameters"]
         if not isinstance(params, dict) or "wall_time_s" not in old:
             raise KeyError("parameters" if not isinstance(params, dict) else "wall_time_s")
-        table = read_timeseries(out_dir)
+        if not (out_dir / "timeseries.csv").is_file():
+            raise FileNotFoundError("no timeseries.csv")
+        table = read_csv_columns(out_dir / "timeseries.csv")
     except (OSError, ValueError, KeyError, IndexError, TypeError) as exc:
         raise CaseError(f"{bad} ({exc})") from None
     if not table or len(next(iter(table.values()))) < 2:
