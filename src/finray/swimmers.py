@@ -44,12 +44,15 @@ def three_link(a: float = 1.0, aspect: float = 10.0, gap: float = 0.2, density: 
 
 def carling_eel(length: float = 0.08, n_segments: int = 8, period: float = 1.2,
                 density: float = 1000.0, amplitude: float = 0.125, offset: float = 0.03125,
-                ramp: float | None = 1.2, base: Base | None = None) -> Model:
+                ramp: float | None = 1.2, base: Base | None = None,
+                conversion: str = "eq20") -> Model:
     """Carling's anguilliform swimmer as a serial chain (paper section 3.2).
 
     ``n_segments`` trapezoidal segments of equal length along +x from the head, the
     head segment is B0, full width from eq. 18; hinge angles from the midline by
-    eqs. 19-20 with the start-up ramp of eq. 21 (``ramp`` seconds, None for none).
+    eqs. 19-20 with the start-up ramp of eq. 21 (``ramp`` seconds, None for none);
+    ``conversion`` as :class:`~finray.mbd.motion.MidlineHingeAngle` (``"eq20"``, the
+    paper's atan, or ``"arc_length"``).
     """
     ds = length / n_segments
 
@@ -64,7 +67,7 @@ def carling_eel(length: float = 0.08, n_segments: int = 8, period: float = 1.2,
             b.add_body(name, props)
             continue
         law = MidlineHingeAngle(s=i * ds, ds=ds, length=length, period=period,
-                                amplitude=amplitude, offset=offset)
+                                amplitude=amplitude, offset=offset, conversion=conversion)
         if ramp:
             law = Ramp(law, ramp)
         b.add_body(name, props, parent=names[i - 1],

@@ -109,6 +109,21 @@ def test_missing_required_table():
     assert _error(text) == "case file: time: missing (required)"
 
 
+def test_midline_conversion_errors():
+    midline = ('law = { type = "midline", s = 0.07, ds = 0.01, length = 0.08, period = 1.2, '
+               'amplitude = AMP, conversion = "CONV" }')
+    sinusoid = 'law = { type = "sinusoid", amplitude = 0.5, omega = 1.0 }'
+    text = MINIMAL.replace(sinusoid, midline)
+    assert load_case(text.replace("AMP", "0.125").replace("CONV", "arc_length")).bodies[1].hinge.law.conversion == "arc_length"
+    msg = _error(text.replace("AMP", "0.125").replace("CONV", "arclength"))
+    assert "bodies[1].hinge.law.conversion = 'arclength': expected one of 'eq20' or 'arc_length'" in msg, msg
+    # asin needs the midline's rise over a segment below its length: at the tail with A = 0.2 it
+    # reaches 1.16 ds (sqrt(e0^2 + e1^2 - 2 e0 e1 cos(2 pi ds / l)) / ds, e the envelope at s and s + ds)
+    msg = _error(text.replace("AMP", "0.2").replace("CONV", "arc_length"))
+    assert "bodies[1].hinge.law: conversion arc_length needs the midline's rise over a segment below its length ds" in msg, msg
+    assert "it reaches 1.16 ds" in msg, msg
+
+
 def test_several_errors_one_line_each():
     msg = _error(overrides={"bodies[1].hinge.law.amplitude": "x", "domain.h": "small"})
     lines = msg.splitlines()

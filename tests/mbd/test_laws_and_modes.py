@@ -83,6 +83,55 @@ def test_midline_law_matches_eq20():
     assert abs(float(law(t)) - expect) < 1e-14
 
 
+def _chain_joints(conversion, t, n=8, l=0.08):
+    """Joint positions of the eel's rigid chain from its hinge laws, head segment along the midline."""
+    ds = l / n
+    laws = [MidlineHingeAngle(s=i * ds, ds=ds, length=l, period=1.2, conversion=conversion) for i in range(1, n)]
+    head = laws[0]
+    phi = float(head.segment_angle(head.midline(ds, t) - head.midline(0.0, t)))  # the head segment's angle
+    angles = [phi]
+    for law in laws:
+        angles.append(angles[-1] + float(law(t)))
+    x = np.concatenate([[0.0], np.cumsum(ds * np.cos(angles))])
+    y = float(head.midline(0.0, t)) + np.concatenate([[0.0], np.cumsum(ds * np.sin(angles))])
+    return x, y, np.array([float(head.midline(i * ds, t)) for i in range(n + 1)])
+
+
+def test_midline_arc_length_conversion_puts_the_joints_on_the_midline():
+    # "arc_length": every joint of the rigid chain lies at the midline's lateral displacement
+    # y(s_n) (s read as arc length), so the tail swings the full 0.125 l; eq. 20's atan gives
+    # each segment a lateral rise dy / sqrt(1 + (dy/ds)^2) and a tail swing of 0.108 l
+    # (computed here, head held along the midline's first chord).
+    ts = np.linspace(0.0, 1.2, 96, endpoint=False)
+    tails = {}
+    for conversion in ("arc_length", "eq20"):
+        tail = []
+        for t in ts:
+            x, y, y_mid = _chain_joints(conversion, t)
+            if conversion == "arc_length":
+                assert np.max(np.abs(y - y_mid)) < 1e-14
+            tail.append(y[-1])
+        tails[conversion] = (max(tail) - min(tail)) / 2 / 0.08
+    assert tails["arc_length"] == pytest.approx(0.125, rel=2e-3)  # 96 samples of a period
+    assert tails["eq20"] == pytest.approx(0.1077, abs=1e-3)
+    # at small slopes the two agree to a relative (dy/ds)^2 (atan and asin differ at third order;
+    # dy/ds < 2 pi A = 6.3e-3 here), and the static conversion survives jit
+    small = [MidlineHingeAngle(s=0.03, ds=0.01, length=0.08, period=1.2, amplitude=1e-3, conversion=c)
+             for c in ("eq20", "arc_length")]
+    assert abs(float(small[0](0.4)) - float(small[1](0.4))) < (2 * math.pi * 1e-3) ** 2 * abs(float(small[0](0.4)))
+    assert float(jax.jit(lambda law, t: law(t))(small[1], 0.4)) == pytest.approx(float(small[1](0.4)), rel=1e-12)
+    with pytest.raises(ModelError, match="conversion = 'asin'"):
+        MidlineHingeAngle(s=0.03, ds=0.01, length=0.08, period=1.2, conversion="asin")
+
+
+def test_midline_max_rise_ratio_bounds_the_sampled_rise():
+    for amplitude, s in ((0.125, 0.07), (0.3, 0.05), (0.2, 0.01)):
+        law = MidlineHingeAngle(s=s, ds=0.01, length=0.08, period=1.2, amplitude=amplitude, conversion="arc_length")
+        t = np.linspace(0.0, 1.2, 4001)
+        rise = max(np.max(np.abs(np.asarray(law.midline(a + 0.01, t) - law.midline(a, t)))) for a in (s - 0.01, s))
+        assert law.max_rise_ratio() == pytest.approx(rise / 0.01, rel=1e-5)
+
+
 def test_ramp_eq21():
     base = Sinusoid(1.0, 2.0, 0.5)
     r = Ramp(base, 1.2)

@@ -134,6 +134,24 @@ class MidlineLaw(_Law):
     amplitude: float = 0.125
     offset: float = 0.03125
     wavelength: PositiveFloat = 1.0
+    conversion: Literal["eq20", "arc_length"] = Field(
+        "eq20", description="hinge angles from the midline: eq20 (atan, the paper's eq. 20) or "
+        "arc_length (asin: the chain's joints on the midline, s read as arc length)")
+
+    @model_validator(mode="after")
+    def _rise_below_segment(self):
+        if self.conversion == "arc_length":
+            from finray.mbd.motion import MidlineHingeAngle
+
+            law = MidlineHingeAngle(s=self.s, ds=self.ds, length=self.length, period=self.period,
+                                    amplitude=self.amplitude, offset=self.offset,
+                                    wavelength=self.wavelength, conversion=self.conversion)
+            ratio = law.max_rise_ratio()
+            if ratio >= 1.0:
+                raise ValueError(f"conversion arc_length needs the midline's rise over a segment below "
+                                 f"its length ds; it reaches {ratio:.3g} ds at this hinge "
+                                 f"(lower amplitude, or use conversion = \"eq20\")")
+        return self
 
 
 MotionLawSpec = Annotated[Union[ConstantLaw, SinusoidLaw, LinearLaw, FourierLaw, SplineLaw, MidlineLaw],

@@ -180,7 +180,10 @@ class PeriodicSpline(MotionLaw):
         return ((c[0] * dt + c[1]) * dt + c[2]) * dt + c[3]
 
 
-@_pytree
+MIDLINE_CONVERSIONS = ("eq20", "arc_length")
+
+
+@_pytree(static=("conversion",))
 class MidlineHingeAngle(MotionLaw):
     """Hinge angle from a travelling-wave midline, eqs. 19-20.
 
@@ -189,9 +192,19 @@ class MidlineHingeAngle(MotionLaw):
         y(s, t) = A l (s/l + c) / (1 + c) * sin(2 pi (s/l - t/T))
 
     and the angle of hinge ``n`` placed at ``s_n`` between segments of length
-    ``ds``::
+    ``ds``, by ``conversion``:
+
+    * ``"eq20"`` (the paper's eq. 20, the default)::
 
         theta_n = atan((y(s_n + ds) - y(s_n)) / ds) - atan((y(s_n) - y(s_n - ds)) / ds)
+
+      a segment's lateral rise is ``ds sin(atan(dy/ds)) = dy / sqrt(1 + (dy/ds)^2)``, less
+      than ``dy``: with the defaults the chain's tail swings 0.108 l either side, not 0.125 l
+      (head fixed, no recoil);
+    * ``"arc_length"``: ``asin`` in place of ``atan``, so that the joints of the rigid chain
+      lie on the midline with ``s`` read as arc length (lateral rise ``dy`` exactly), the
+      tail swinging 0.125 l. Needs ``|dy| < ds`` at every hinge (checked when a case file is
+      read; a larger rise is clipped to a right angle here).
 
     Defaults ``A = 0.125``, ``c = 0.03125`` give a tail half-amplitude of 0.125 l
     and wavelength l; eq. 19 as printed in the reference paper has ``A = 1``,
@@ -205,17 +218,42 @@ class MidlineHingeAngle(MotionLaw):
     amplitude: Any = 0.125
     offset: Any = 0.03125
     wavelength: Any = 1.0  # in body lengths
+    conversion: str = "eq20"  # "eq20" (atan) or "arc_length" (asin)
+
+    def __post_init__(self):
+        if self.conversion not in MIDLINE_CONVERSIONS:
+            raise ModelError(f"midline law: conversion = {self.conversion!r}: expected one of "
+                             f"{list(MIDLINE_CONVERSIONS)}")
 
     def midline(self, s, t):
         env = self.amplitude * self.length * (s / self.length + self.offset) / (1.0 + self.offset)
         k = 2.0 * jnp.pi / (self.wavelength * self.length)
         return env * jnp.sin(k * s - 2.0 * jnp.pi * t / self.period)
 
+    def segment_angle(self, rise):
+        """Angle of a segment whose far end lies ``rise`` above its near end (``conversion``)."""
+        if self.conversion == "arc_length":
+            return jnp.arcsin(jnp.clip(rise / self.ds, -1.0, 1.0))
+        return jnp.arctan(rise / self.ds)
+
+    def max_rise_ratio(self):
+        """Largest ``|y(s + ds, t) - y(s, t)| / ds`` over time at the two segments of this hinge."""
+
+        def env(s):
+            return self.amplitude * self.length * (s / self.length + self.offset) / (1.0 + self.offset)
+
+        kds = 2.0 * np.pi * float(self.ds) / (float(self.wavelength) * float(self.length))
+        out = 0.0
+        for a in (float(self.s) - float(self.ds), float(self.s)):
+            e0, e1 = env(a), env(a + float(self.ds))
+            out = max(out, np.sqrt(max(e0 * e0 + e1 * e1 - 2.0 * e0 * e1 * np.cos(kds), 0.0)) / float(self.ds))
+        return out
+
     def __call__(self, t):
         y0 = self.midline(self.s - self.ds, t)
         y1 = self.midline(self.s, t)
         y2 = self.midline(self.s + self.ds, t)
-        return jnp.arctan((y2 - y1) / self.ds) - jnp.arctan((y1 - y0) / self.ds)
+        return self.segment_angle(y2 - y1) - self.segment_angle(y1 - y0)
 
 
 @_pytree
