@@ -12,10 +12,12 @@ relative change of the mean speed between the coarsest and the finest resolution
 prints the mean speed over the last period as a fraction of the wave speed l/T (Carling et
 al. 1998: 0.77) and the change between resolutions.
 
-``--set KEY=VALUE`` passes a case-file override to every run (``solver.mask_shift=1``).
+``--set KEY=VALUE`` passes a case-file override to every run (``solver.mask_shift=1``);
+``--conversion arc_length`` sets the eel's seven hinge laws to the ``asin`` conversion
+(the chain's joints on the midline; default: eq. 20's ``atan``, as shipped).
 Aim (issue 4): stable for 15 periods, mean speed changing by less than 5% between resolutions.
 Run: ``python benchmarks/self_propelled.py [--case carling-eel] [--periods 15]
-[--resolutions 208,260] [--set solver.mask_shift=1]``.
+[--resolutions 208,260] [--set solver.mask_shift=1] [--conversion arc_length]``.
 """
 
 from __future__ import annotations
@@ -66,8 +68,14 @@ def main(argv=None):
     p.add_argument("--resolutions", default=None, help="comma-separated (default 24,32 for three-link, "
                    "156,208 for carling-eel)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--conversion", choices=["eq20", "arc_length"], default=None,
+                   help="carling-eel: the hinge laws' midline conversion (default: the case file's, eq20)")
     a = p.parse_args(argv)
     extra = parse_overrides(a.set)
+    if a.conversion:
+        if a.case != "carling-eel":
+            p.error("--conversion applies to --case carling-eel")
+        extra.update({f"bodies[{k}].hinge.law.conversion": a.conversion for k in range(1, 8)})
     res = a.resolutions or ("24,32" if a.case == "three-link" else "156,208")
     print(f"{a.case}, {a.periods:g} periods, jax {jax.__version__}, {jax.devices()[0].device_kind}, "
           f"{platform.machine()}, {os.cpu_count()} cores; overrides {extra or 'none'}")
