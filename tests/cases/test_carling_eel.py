@@ -63,3 +63,48 @@ def test_range_per_period_is_the_extremes_of_each_whole_period():
         # a mark row is shared: the next period's drift can raise the maximum by one sample's worth
         assert lo == pytest.approx(c * j - 1, abs=2e-3) and hi == pytest.approx(c * j + 1, abs=2e-3), (j, lo, hi)
     assert range_per_period(t, alpha, None) == [] and range_per_period(t[:50], alpha[:50], T) == []
+
+
+def _load_benchmark(name):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _fields(x, path=""):
+    if hasattr(x, "model_dump"):
+        x = x.model_dump()
+    if isinstance(x, dict):
+        for k, v in x.items():
+            yield from _fields(v, f"{path}.{k}")
+    elif isinstance(x, (list, tuple)):
+        for i, v in enumerate(x):
+            yield from _fields(v, f"{path}[{i}]")
+    else:
+        yield path, x
+
+
+def test_the_chain_benchmark_rewrites_the_shipped_eel_with_n_links():
+    # benchmarks/eel_segments.py: 8 capsule links give the shipped case file field for field;
+    # 16 links halve ds and keep the body's ends (eq. 18) and the gait's last hinge at l - ds
+    from importlib import resources
+
+    from finray.casefile import load_case
+
+    chain = _load_benchmark("eel_segments").chain_case_file
+    shipped = dict(_fields(load_case(resources.files("finray.cases").joinpath("carling-eel.toml").read_text())))
+    eight = dict(_fields(load_case(chain(8, "tapered_capsule"))))
+    assert shipped.keys() == eight.keys()
+    for key, value in shipped.items():
+        assert eight[key] == (pytest.approx(value, rel=1e-12) if isinstance(value, float) else value), key
+    sixteen = load_case(chain(16, "wedge", "arc_length"))
+    assert len(sixteen.bodies) == 16
+    assert sixteen.bodies[0].shape.height_start == pytest.approx(0.0064)
+    assert sixteen.bodies[15].shape.height_end == pytest.approx(0.0016)
+    assert sixteen.bodies[15].hinge.law.s == pytest.approx(0.075)
+    assert sixteen.bodies[15].hinge.law.conversion == "arc_length"
