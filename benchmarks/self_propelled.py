@@ -75,7 +75,7 @@ def main(argv=None):
     if a.conversion:
         if a.case != "carling-eel":
             p.error("--conversion applies to --case carling-eel")
-        extra.update({f"bodies[{k}].hinge.law.conversion": a.conversion for k in range(1, 8)})
+        extra["bodies[*].hinge.law.conversion"] = a.conversion
     res = a.resolutions or ("24,32" if a.case == "three-link" else "156,208")
     print(f"{a.case}, {a.periods:g} periods, jax {jax.__version__}, {jax.devices()[0].device_kind}, "
           f"{platform.machine()}, {os.cpu_count()} cores; overrides {extra or 'none'}")

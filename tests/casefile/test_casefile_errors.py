@@ -164,6 +164,23 @@ def test_overrides_by_body_name_and_index_agree():
     assert a == b and a.bodies[1].hinge.law.amplitude == 0.25
 
 
+def test_every_entry_of_a_list_by_star():
+    # [*] sets the key in every entry that holds its tables, and creates none there:
+    # B0 has no hinge, so bodies[*].hinge... touches B1 alone; a plain key reaches both bodies
+    a = load_case(MINIMAL, {"bodies[*].density_ratio": 2.0, "bodies[*].hinge.law.amplitude": 0.25})
+    assert [b.density_ratio for b in a.bodies] == [2.0, 2.0]
+    assert a.bodies[0].hinge is None and a.bodies[1].hinge.law.amplitude == 0.25
+    assert a == load_case(MINIMAL, {"bodies.*.density_ratio": 2.0, "bodies.B1.hinge.law.amplitude": 0.25})
+    # a table value goes whole into each entry
+    b = load_case(MINIMAL, {"bodies[*].shape": {"type": "circle", "radius": 0.3}})
+    assert [(x.shape.type, x.shape.radius) for x in b.bodies] == [("circle", 0.3), ("circle", 0.3)]
+    # the set value is still validated in every entry it reaches, and the errors name the entry
+    assert "bodies[0].density_ratio = -1: expected a number > 0" in _error(overrides={"bodies[*].density_ratio": -1})
+    assert "--set bodies[*].hinge.lw.amplitude: no entry of bodies has hinge.lw" in _error(
+        overrides={"bodies[*].hinge.lw.amplitude": 1.0})
+    assert "--set domain[*].h: [*] needs a list of entries at domain" in _error(overrides={"domain[*].h": 1.0})
+
+
 def test_build_errors_name_the_field():
     with pytest.raises(CaseError, match=r"^case file: domain\.size\[0\] = 4\.05: expected a whole number of cells"):
         load_setup(MINIMAL, {"domain.size": [4.05, 3.0]})

@@ -79,11 +79,17 @@ def parse_overrides(items) -> dict:
     return out
 
 
-_PART = re.compile(r"^([^.\[\]]+)((?:\[\d+\])*)$")
+_PART = re.compile(r"^([^.\[\]]+)((?:\[(?:\d+|\*)\])*)$")
+
+#: ``[*]`` in a dotted key: every entry of that list
+EVERY = "*"
 
 
 def split_key(key: str) -> list:
-    """``"bodies[1].hinge.law.amplitude"`` (or ``bodies.1...``) -> ``["bodies", 1, "hinge", ...]``."""
+    """``"bodies[1].hinge.law.amplitude"`` (or ``bodies.1...``) -> ``["bodies", 1, "hinge", ...]``.
+
+    ``[*]`` (or ``.*``) stands for every entry of a list and stays ``"*"`` in the result.
+    """
     out: list = []
     for part in key.strip().split("."):
         m = _PART.match(part)
@@ -91,48 +97,84 @@ def split_key(key: str) -> list:
             raise CaseError(f"--set {key}: expected a dotted key such as bodies[1].hinge.law.amplitude")
         name, idx = m.groups()
         out.append(int(name) if name.isdigit() else name)
-        out.extend(int(i) for i in re.findall(r"\d+", idx))
+        out.extend(int(i) if i.isdigit() else EVERY for i in re.findall(r"\d+|\*", idx))
     return out
+
+
+def _lookup(tree: Any, parts: list) -> tuple[bool, Any]:
+    """``(True, node)`` at ``parts`` in ``tree`` (lists indexed by position), else ``(False, None)``."""
+    cur = tree
+    for p in parts:
+        if isinstance(cur, list) and isinstance(p, int) and 0 <= p < len(cur):
+            cur = cur[p]
+        elif isinstance(cur, dict) and isinstance(p, str) and p in cur:
+            cur = cur[p]
+        else:
+            return False, None
+    return True, cur
+
+
+def _expand_every(tree: dict, parts: list, key: str, what: str) -> list[list]:
+    """The concrete keys of a key with ``[*]``: one per entry of that list whose entry already
+    holds the key's parent table (``bodies[*].hinge.law.ramp`` skips a body without a hinge)."""
+    if EVERY not in parts:
+        return [parts]
+    i = parts.index(EVERY)
+    found, items = _lookup(tree, parts[:i])
+    if not found or not isinstance(items, list):
+        raise CaseError(f"{what} {key}: [*] needs a list of entries at {field_path(parts[:i]) or 'the case'}")
+    keys = [k for j in range(len(items)) for k in _expand_every(tree, parts[:i] + [j] + parts[i + 1:], key, what)
+            if _lookup(tree, k[:-1])[0]]
+    if not keys:
+        rest = field_path(parts[i + 1:-1]) or "a table"
+        raise CaseError(f"{what} {key}: no entry of {field_path(parts[:i])} has {rest}")
+    return keys
 
 
 def apply_overrides(raw: dict, overrides: Mapping[str, Any], what: str = "--set") -> dict:
     """A copy of ``raw`` with each dotted key set to its value (creating tables on the way).
 
-    A list of tables may also be indexed by the ``name`` of an entry (``bodies.B1.hinge``).
+    A list of tables may also be indexed by the ``name`` of an entry (``bodies.B1.hinge``), or
+    by ``[*]`` for every entry that holds the rest of the key's tables (no table is created
+    there: ``bodies[*].hinge.law.conversion`` sets the law of every body with a hinge).
     """
     out = copy.deepcopy(raw)
     for key, value in overrides.items():
-        parts = split_key(key)
-        cur: Any = out
-        for i, p in enumerate(parts):
-            last = i == len(parts) - 1
-            here = field_path(parts[:i]) or "the case"
-            if isinstance(cur, list):
-                if isinstance(p, str):
-                    names = [e.get("name") for e in cur if isinstance(e, dict)]
-                    if p not in names:
-                        hint = closest(p, [n for n in names if n])
-                        raise CaseError(f"{what} {key}: {here} has no entry named {p!r}"
-                                        + (f"; did you mean {hint!r}?" if hint else ""))
-                    p = names.index(p)
-                if not 0 <= p < len(cur):
-                    raise CaseError(f"{what} {key}: {here} has {len(cur)} entries (indices 0..{len(cur) - 1})")
-                if last:
-                    cur[p] = value
-                else:
-                    cur = cur[p]
-            elif isinstance(cur, dict):
-                if isinstance(p, int):
-                    raise CaseError(f"{what} {key}: {here} is a table, not a list (no index [{p}])")
-                if last:
-                    cur[p] = value
-                else:
-                    if p not in cur:
-                        cur[p] = {}
-                    cur = cur[p]
-            else:
-                raise CaseError(f"{what} {key}: {here} = {cur!r} is a value, not a table")
+        for parts in _expand_every(out, split_key(key), key, what):
+            _set_at(out, parts, copy.deepcopy(value), key, what)
     return out
+
+
+def _set_at(out: dict, parts: list, value: Any, key: str, what: str) -> None:
+    cur: Any = out
+    for i, p in enumerate(parts):
+        last = i == len(parts) - 1
+        here = field_path(parts[:i]) or "the case"
+        if isinstance(cur, list):
+            if isinstance(p, str):
+                names = [e.get("name") for e in cur if isinstance(e, dict)]
+                if p not in names:
+                    hint = closest(p, [n for n in names if n])
+                    raise CaseError(f"{what} {key}: {here} has no entry named {p!r}"
+                                    + (f"; did you mean {hint!r}?" if hint else ""))
+                p = names.index(p)
+            if not 0 <= p < len(cur):
+                raise CaseError(f"{what} {key}: {here} has {len(cur)} entries (indices 0..{len(cur) - 1})")
+            if last:
+                cur[p] = value
+            else:
+                cur = cur[p]
+        elif isinstance(cur, dict):
+            if isinstance(p, int):
+                raise CaseError(f"{what} {key}: {here} is a table, not a list (no index [{p}])")
+            if last:
+                cur[p] = value
+            else:
+                if p not in cur:
+                    cur[p] = {}
+                cur = cur[p]
+        else:
+            raise CaseError(f"{what} {key}: {here} = {cur!r} is a value, not a table")
 
 
 def quick_overrides(table: Mapping[str, Any], prefix: str = "") -> dict:
