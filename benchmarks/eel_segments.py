@@ -32,13 +32,9 @@ import jax
 
 from finray.casefile import parse_overrides
 from finray.casefile.run import run_case_file
+from finray.swimmers import carling_width
 
-LENGTH = 0.08  # m, the shipped eel's l (eq. 18 is written for it)
-
-
-def width(s: float) -> float:
-    """Full width of eq. 18 at ``s`` from the head, m."""
-    return 0.0064 - 0.0048 * (3.0 - 2.0 * s / LENGTH) * (s / LENGTH) ** 2
+LENGTH = 0.08  # m, the shipped eel's l
 
 
 def chain_case_file(n: int, shape: str = "wedge", conversion: str = "eq20") -> str:
@@ -49,7 +45,7 @@ def chain_case_file(n: int, shape: str = "wedge", conversion: str = "eq20") -> s
     ds = LENGTH / n
     bodies = []
     for i in range(n):
-        a, b = width(i * ds), width((i + 1) * ds)
+        a, b = carling_width(i * ds, LENGTH), carling_width((i + 1) * ds, LENGTH)  # eq. 18
         if shape == "wedge":
             fluid_shape = f'{{ type = "wedge", length = {ds!r}, height_start = {a!r}, height_end = {b!r} }}'
         else:

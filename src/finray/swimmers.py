@@ -14,7 +14,7 @@ from finray.mbd import inertia
 from finray.mbd.model import Base, Hinge, Model, ModelBuilder
 from finray.mbd.motion import MidlineHingeAngle, Ramp, Sinusoid
 
-__all__ = ["three_link", "carling_eel", "pufferfish_tree"]
+__all__ = ["three_link", "carling_width", "carling_eel", "pufferfish_tree"]
 
 
 def three_link(a: float = 1.0, aspect: float = 10.0, gap: float = 0.2, density: float = 1.0,
@@ -42,6 +42,12 @@ def three_link(a: float = 1.0, aspect: float = 10.0, gap: float = 0.2, density: 
     return b.build(law_horizon=2 * math.pi / omega)
 
 
+def carling_width(s, length: float = 0.08):
+    """Full width of Carling's eel at ``s`` from the head, eq. 18 (6.4 mm at the head, 1.6 mm at
+    the tail for l = 0.08 m), scaled with ``length``."""
+    return 0.0064 * length / 0.08 - 0.0048 * length / 0.08 * (3.0 - 2.0 * s / length) * (s / length) ** 2
+
+
 def carling_eel(length: float = 0.08, n_segments: int = 8, period: float = 1.2,
                 density: float = 1000.0, amplitude: float = 0.125, offset: float = 0.03125,
                 ramp: float | None = 1.2, base: Base | None = None,
@@ -56,13 +62,11 @@ def carling_eel(length: float = 0.08, n_segments: int = 8, period: float = 1.2,
     """
     ds = length / n_segments
 
-    def width(s):
-        return 0.0064 * length / 0.08 - 0.0048 * length / 0.08 * (3.0 - 2.0 * s / length) * (s / length) ** 2
-
     b = ModelBuilder(dim=2)
     names = [f"S{i}" for i in range(n_segments)]
     for i, name in enumerate(names):
-        props = inertia.trapezoid_segment(ds, width(i * ds), width((i + 1) * ds), density, where=name)
+        props = inertia.trapezoid_segment(ds, carling_width(i * ds, length), carling_width((i + 1) * ds, length),
+                                          density, where=name)
         if i == 0:
             b.add_body(name, props)
             continue

@@ -225,10 +225,13 @@ class MidlineHingeAngle(MotionLaw):
             raise ModelError(f"midline law: conversion = {self.conversion!r}: expected one of "
                              f"{list(MIDLINE_CONVERSIONS)}")
 
+    def envelope(self, s):
+        """Half-amplitude ``A l (s/l + c) / (1 + c)`` of the midline at ``s``."""
+        return self.amplitude * self.length * (s / self.length + self.offset) / (1.0 + self.offset)
+
     def midline(self, s, t):
-        env = self.amplitude * self.length * (s / self.length + self.offset) / (1.0 + self.offset)
         k = 2.0 * jnp.pi / (self.wavelength * self.length)
-        return env * jnp.sin(k * s - 2.0 * jnp.pi * t / self.period)
+        return self.envelope(s) * jnp.sin(k * s - 2.0 * jnp.pi * t / self.period)
 
     def segment_angle(self, rise):
         """Angle of a segment whose far end lies ``rise`` above its near end (``conversion``)."""
@@ -238,14 +241,10 @@ class MidlineHingeAngle(MotionLaw):
 
     def max_rise_ratio(self):
         """Largest ``|y(s + ds, t) - y(s, t)| / ds`` over time at the two segments of this hinge."""
-
-        def env(s):
-            return self.amplitude * self.length * (s / self.length + self.offset) / (1.0 + self.offset)
-
         kds = 2.0 * np.pi * float(self.ds) / (float(self.wavelength) * float(self.length))
         out = 0.0
         for a in (float(self.s) - float(self.ds), float(self.s)):
-            e0, e1 = env(a), env(a + float(self.ds))
+            e0, e1 = float(self.envelope(a)), float(self.envelope(a + float(self.ds)))
             out = max(out, np.sqrt(max(e0 * e0 + e1 * e1 - 2.0 * e0 * e1 * np.cos(kds), 0.0)) / float(self.ds))
         return out
 
