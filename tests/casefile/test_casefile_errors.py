@@ -8,7 +8,7 @@ from importlib import resources
 
 import pytest
 
-from finray.casefile import load_case, load_setup
+from finray.casefile import apply_overrides, load_case, load_setup
 from finray.errors import CaseError
 
 THREE_LINK = str(resources.files("finray.cases").joinpath("three-link.toml"))
@@ -171,6 +171,11 @@ def test_every_entry_of_a_list_by_star():
     assert [b.density_ratio for b in a.bodies] == [2.0, 2.0]
     assert a.bodies[0].hinge is None and a.bodies[1].hinge.law.amplitude == 0.25
     assert a == load_case(MINIMAL, {"bodies.*.density_ratio": 2.0, "bodies.B1.hinge.law.amplitude": 0.25})
+    # an entry named on the way to the list of [*]
+    union = {"type": "union", "parts": [{"type": "circle", "radius": 0.5}, {"type": "circle", "radius": 0.4}]}
+    c = apply_overrides({"bodies": [{"name": "B0", "shape": union}]}, {"bodies.B0.shape.parts[*].radius": 0.2})
+    assert [q["radius"] for q in c["bodies"][0]["shape"]["parts"]] == [0.2, 0.2]
+    assert union["parts"][0]["radius"] == 0.5  # the input is not changed
     # a table value goes whole into each entry
     b = load_case(MINIMAL, {"bodies[*].shape": {"type": "circle", "radius": 0.3}})
     assert [(x.shape.type, x.shape.radius) for x in b.bodies] == [("circle", 0.3), ("circle", 0.3)]

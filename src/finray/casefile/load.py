@@ -102,9 +102,13 @@ def split_key(key: str) -> list:
 
 
 def _lookup(tree: Any, parts: list) -> tuple[bool, Any]:
-    """``(True, node)`` at ``parts`` in ``tree`` (lists indexed by position), else ``(False, None)``."""
+    """``(True, node)`` at ``parts`` in ``tree`` (lists indexed by position or entry name), else
+    ``(False, None)``."""
     cur = tree
     for p in parts:
+        if isinstance(cur, list) and isinstance(p, str):
+            names = [e.get("name") if isinstance(e, dict) else None for e in cur]
+            p = names.index(p) if p in names else len(cur)
         if isinstance(cur, list) and isinstance(p, int) and 0 <= p < len(cur):
             cur = cur[p]
         elif isinstance(cur, dict) and isinstance(p, str) and p in cur:
