@@ -62,9 +62,19 @@ def chain_case_file(n: int, shape: str = "wedge", conversion: str = "eq20") -> s
     return head.replace("8 segments", f"{n} segments") + "".join(bodies) + rest
 
 
+def _links(text: str) -> list[int]:
+    try:
+        out = [int(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated whole numbers, got {text!r}") from None
+    if min(out) < 2:
+        raise argparse.ArgumentTypeError(f"expected at least 2 links, got {min(out)}")
+    return out
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--segments", default="8,16,32", help="comma-separated numbers of links")
+    p.add_argument("--segments", type=_links, default=[8, 16, 32], help="comma-separated numbers of links")
     p.add_argument("--resolution", type=int, default=156, help="cells per body length")
     p.add_argument("--periods", type=float, default=6.0)
     p.add_argument("--shape", choices=["wedge", "tapered_capsule"], default="wedge")
@@ -78,7 +88,7 @@ def main(argv=None):
     print(f"carling-eel chains, l/{n_cells}, {a.periods:g} periods, shape {a.shape}, conversion {a.conversion}; "
           f"jax {jax.__version__}, {jax.devices()[0].device_kind}, {platform.machine()}, {os.cpu_count()} cores")
     speeds = {}
-    for n in [int(x) for x in a.segments.split(",")]:
+    for n in a.segments:
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory() as d:
             h = run_case_file(chain_case_file(n, a.shape, a.conversion), Path(d), overrides=overrides,

@@ -193,6 +193,9 @@ def _assert_benchmark_refuses(script, args, says):
     ("control_surface.py", ["--res", "10", "3"], "--res: cells per diameter must be at least 4, got [10, 3]"),
     ("control_surface.py", ["--sphere", "10", "2"], "--sphere: cells per diameter must be at least 4, got [10, 2]"),
     ("released.py", ["--box", "48", "6"], "--box: at least 8 diameters, got [48.0, 6.0]"),
+    ("eel_segments.py", ["--segments", "8,x"], "--segments: expected comma-separated whole numbers, got '8,x'"),
+    ("eel_segments.py", ["--segments", "16,1"], "--segments: expected at least 2 links, got 1"),
+    ("self_propelled.py", ["--conversion", "arc_length"], "--conversion applies to --case carling-eel"),
 ])
 def test_drag_and_plate_benchmarks_bad_input(script, args, says):
     """``benchmarks/pufferfish_drag.py``, ``thin_plate.py`` and ``fluid_step.py --sphere``: a bad
