@@ -101,13 +101,18 @@ def split_key(key: str) -> list:
     return out
 
 
+def _entry_names(items: list) -> list:
+    """The ``name`` of each entry of a list of tables, by position (None where it has none)."""
+    return [e.get("name") if isinstance(e, dict) else None for e in items]
+
+
 def _lookup(tree: Any, parts: list) -> tuple[bool, Any]:
     """``(True, node)`` at ``parts`` in ``tree`` (lists indexed by position or entry name), else
     ``(False, None)``."""
     cur = tree
     for p in parts:
         if isinstance(cur, list) and isinstance(p, str):
-            names = [e.get("name") if isinstance(e, dict) else None for e in cur]
+            names = _entry_names(cur)
             p = names.index(p) if p in names else len(cur)
         if isinstance(cur, list) and isinstance(p, int) and 0 <= p < len(cur):
             cur = cur[p]
@@ -156,7 +161,7 @@ def _set_at(out: dict, parts: list, value: Any, key: str, what: str) -> None:
         here = field_path(parts[:i]) or "the case"
         if isinstance(cur, list):
             if isinstance(p, str):
-                names = [e.get("name") for e in cur if isinstance(e, dict)]
+                names = _entry_names(cur)
                 if p not in names:
                     hint = closest(p, [n for n in names if n])
                     raise CaseError(f"{what} {key}: {here} has no entry named {p!r}"
