@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import json
+import runpy
 import subprocess
 import sys
+from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -14,7 +19,25 @@ from finray.cli import main
 
 
 def _run(*args):
+    """``python -m finray.cli args`` in a new process (the entry point itself)."""
     return subprocess.run([sys.executable, "-m", "finray.cli", *args], capture_output=True, text=True)
+
+
+class _Ran(NamedTuple):
+    returncode: int
+    stderr: str
+
+
+def _cli(*args) -> _Ran:
+    """``finray args`` in this process, as :func:`_run` gives it: its exit status and what it
+    wrote to stderr. An exception that escapes ``main`` (a traceback) fails the test."""
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            code = main(list(args))
+        except SystemExit as stop:  # argparse's own errors
+            code = stop.code
+    return _Ran(code, err.getvalue())
 
 
 def test_cases_lists_three_link_vacuum(capsys):
@@ -59,23 +82,23 @@ def test_unknown_case_lists_known_ones():
     ("aspect", "--set expects key=value"),
 ])
 def test_bad_parameters_give_one_line_errors(setting, message, tmp_path):
-    r = _run("run", "three-link-vacuum", "--quiet", "--out", str(tmp_path), "--set", setting)
+    r = _cli("run", "three-link-vacuum", "--quiet", "--out", str(tmp_path), "--set", setting)
     assert r.returncode == 2, r.stderr
     assert message in r.stderr and "Traceback" not in r.stderr
 
 
 def test_a_bad_setting_fails_before_the_run_is_announced_or_its_folder_made(tmp_path):
     out = tmp_path / "never"
-    r = _run("run", "three-link", "--out", str(out), "--set", "tme.periods=2")  # progress on
+    r = _cli("run", "three-link", "--out", str(out), "--set", "tme.periods=2")  # progress on
     assert r.returncode == 2 and "did you mean 'time'" in r.stderr and "Traceback" not in r.stderr
     assert "running" not in r.stderr and not out.exists()
 
 
 def test_model_errors_reach_the_cli_without_traceback(tmp_path):
-    r = _run("run", "three-link-vacuum", "--quiet", "--out", str(tmp_path), "--set", "a=0")
+    r = _cli("run", "three-link-vacuum", "--quiet", "--out", str(tmp_path), "--set", "a=0")
     assert r.returncode == 2 and "Traceback" not in r.stderr and "'a' must be positive" in r.stderr
     # a non-finite gait amplitude is caught by the model builder, which names the hinge
-    r = _run("run", "three-link-vacuum", "--quiet", "--out", str(tmp_path), "--set", "amplitude=nan")
+    r = _cli("run", "three-link-vacuum", "--quiet", "--out", str(tmp_path), "--set", "amplitude=nan")
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert "hinge of body 'B1'" in r.stderr and "not finite" in r.stderr
 
@@ -128,7 +151,7 @@ def test_three_link_in_fluid_quick_matches_the_published_angle_range(tmp_path):
 @pytest.mark.parametrize("option, message", [(("--snapshots", "-1"), "snapshots must be 0 or more"),
                                              (("--checkpoint-every", "0"), "checkpoint_every must be at least 1")])
 def test_bad_run_options_give_one_line_errors(option, message, tmp_path):
-    r = _run("run", "three-link", "--quick", "--quiet", "--out", str(tmp_path), *option)
+    r = _cli("run", "three-link", "--quick", "--quiet", "--out", str(tmp_path), *option)
     assert r.returncode == 2, r.stderr
     assert message in r.stderr and "Traceback" not in r.stderr
 
@@ -146,15 +169,25 @@ def test_coupled_step_benchmark_case_option_bad_input(args, says):
     _assert_benchmark_refuses("coupled_step.py", args, says)
 
 
-def _assert_benchmark_refuses(script, args, says):
-    """``benchmarks/<script> args`` exits with status 2 and the one-line message ``says``, no traceback."""
-    from pathlib import Path
+BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
 
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / script
-    r = subprocess.run([sys.executable, str(path), *args], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2
-    assert says in r.stderr
-    assert "Traceback" not in r.stderr
+
+def _assert_benchmark_refuses(script, args, says):
+    """``python benchmarks/<script> args`` exits with status 2 and the one-line message ``says``.
+
+    The script runs in this process, as ``python`` runs it (``__main__``, its folder first on
+    ``sys.path``, ``sys.argv`` set), so that each of these checks costs no new interpreter and
+    JAX start (about 4 s each on 2 cores). Any exception other than the exit, the in-process
+    form of a traceback, fails the test."""
+    path = BENCHMARKS / script
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stderr(io.StringIO()) as err, \
+            contextlib.redirect_stdout(io.StringIO()):
+        mp.setattr(sys, "argv", [str(path), *args])
+        mp.syspath_prepend(str(BENCHMARKS))
+        with pytest.raises(SystemExit) as stop:
+            runpy.run_path(str(path), run_name="__main__")
+    assert stop.value.code == 2, err.getvalue()
+    assert says in err.getvalue()
 
 
 @pytest.mark.parametrize("script, args, says", [
