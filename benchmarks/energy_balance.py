@@ -22,7 +22,8 @@ In the penalised one-field scheme the projection's constraint work ``P_in`` goes
 momentum field; the part ``-P_h`` that the fluid outside the masks receives is smaller by what
 the penalisation dissipates in the smeared interface band (about two cells), a first-order
 effect in ``h`` relative to the boundary-layer thickness. Run:
-``python benchmarks/energy_balance.py [--resolutions 16,24,32,48] [--aspect 4] [--periods 2]``.
+``python benchmarks/energy_balance.py [--resolutions 16,24,32,48] [--aspect 4] [--periods 2]
+[--mask-shift 1]``.
 Measured figures (aspect 4 and 10, a/16 to a/48): ``docs/power.md``.
 """
 
@@ -38,6 +39,7 @@ import numpy as np
 
 from finray import coupling, power, swimmers
 from finray.bodies import geometry as geo
+from finray.errors import FinrayError
 from finray.fluid import flow
 from finray.fluid.grid import Grid
 from finray.mbd import initial_state
@@ -54,8 +56,12 @@ def swimmer_in_a_box(n: int, aspect: float, re: float = 200.0, box=(6.0, 4.0), f
 
 
 def energy_balance(n: int, aspect: float, periods: float = 2.0, steps_per_period: int = 500,
-                   sample_every: int = 10, re: float = 200.0, float64: bool = False) -> dict:
-    """Run the swimmer and return the figures of the last period (see the module docstring)."""
+                   sample_every: int = 10, re: float = 200.0, float64: bool = False,
+                   mask_shift: float = 0.0) -> dict:
+    """Run the swimmer and return the figures of the last period (see the module docstring);
+    ``mask_shift``: :class:`finray.fluid.flow.StepConfig`'s, cells by which the masks' smoothed
+    band is moved into the bodies."""
+    config = flow.StepConfig(mask_shift=mask_shift)
     model, shapes, grid, prm = swimmer_in_a_box(n, aspect, re, float64=float64)
     T = 2 * math.pi
     dt = T / steps_per_period
@@ -70,7 +76,7 @@ def energy_balance(n: int, aspect: float, periods: float = 2.0, steps_per_period
 
     t0 = time.perf_counter()
     _, infos = coupling.simulate_coupled(model, shapes, grid, prm, initial_state(model), dt, n_steps,
-                                         chunk=sample_every, callback=record)
+                                         chunk=sample_every, config=config, callback=record)
     wall = time.perf_counter() - t0
     info = power.stack_infos(infos)
     cols = power.power_columns(model, shapes, info, period=T)
@@ -103,11 +109,17 @@ def main(argv=None):
     p.add_argument("--steps-per-period", default="auto", help="'auto': 500, 1000 from 40 cells per a (CFL)")
     p.add_argument("--re", type=float, default=200.0)
     p.add_argument("--float64", action="store_true")
+    p.add_argument("--mask-shift", type=float, default=0.0,
+                   help="cells by which the masks' band is moved into the bodies (solver.mask_shift)")
     a = p.parse_args(argv)
+    try:
+        flow.StepConfig(mask_shift=a.mask_shift)
+    except FinrayError as exc:
+        p.error(f"--mask-shift: {exc}")
     rows = []
     for n in [int(x) for x in a.resolutions.split(",")]:
         spp = (500 if n < 40 else 1000) if a.steps_per_period == "auto" else int(a.steps_per_period)
-        r = energy_balance(n, a.aspect, a.periods, spp, re=a.re, float64=a.float64)
+        r = energy_balance(n, a.aspect, a.periods, spp, re=a.re, float64=a.float64, mask_shift=a.mask_shift)
         rows.append(r)
         tb = r["torque"]
         print(f"a/{n} ({r['cells_thick']:.1f} cells thick, T/{spp}): P_in {r['P_in']:.5f}  -P_h {r['minus_P_h']:.5f} "

@@ -229,10 +229,12 @@ def _assert_benchmark_refuses(script, args, says):
     ("eel_segments.py", ["--segments", "8,x"], "--segments: expected comma-separated whole numbers, got '8,x'"),
     ("eel_segments.py", ["--segments", "16,1"], "--segments: expected at least 2 links, got 1"),
     ("self_propelled.py", ["--conversion", "arc_length"], "--conversion applies to --case carling-eel"),
+    ("energy_balance.py", ["--mask-shift", "2"], "--mask-shift: mask_shift must be between 0 and 1.5 cells, got 2.0"),
 ])
 def test_drag_and_plate_benchmarks_bad_input(script, args, says):
-    """``benchmarks/pufferfish_drag.py``, ``thin_plate.py`` and ``fluid_step.py --sphere``: a bad
-    number stops with one line naming the option and the value, before anything is run."""
+    """The benchmark scripts (``benchmarks/pufferfish_drag.py``, ``thin_plate.py``,
+    ``fluid_step.py`` and the others listed): a bad number stops with one line naming the
+    option and the value, before anything is run."""
     _assert_benchmark_refuses(script, args, says)
 
 
