@@ -414,7 +414,8 @@ def coupled_step(cs: CoupledState, dt, model: Model, shapes: Sequence, grid: Gri
     # stage impulses enter u^{n+1} with weight w_i; stage i's impulse is force_i * b_i dt
     torque = sum(w[i] * b_s[i] * stage_torque[i] for i in range(n))
     base_force = sum(w[i] * b_s[i] * stage_force[i] for i in range(n))
-    bf = window_surface_forces(v, p, grid, plan, bw, un, prm.nu, prm.rho, config.lift)
+    bf = window_surface_forces(v, p, grid, plan, bw, un, prm.nu, prm.rho, config.lift,
+                               config.lift_origin, config.mask_shift)
     Fp, Fv, Mp, Mv, excess = bf[:5]
     p_def = None if bf.deformation_power_pressure is None else jnp.stack(
         [bf.deformation_power_pressure, bf.deformation_power_viscous], axis=-1)

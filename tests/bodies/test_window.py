@@ -126,7 +126,8 @@ def test_windows_reproduce_the_full_grid_union_velocity_and_source(case):
 
 def test_window_surface_forces_equal_the_full_grid_integral():
     """Pressure and viscous force and moment from the windows equal ``immersed.surface_forces``
-    on the whole grid (1e-12 relative) for a three-link swimmer in a random smooth flow."""
+    on the whole grid (1e-12 relative) for a three-link swimmer in a random smooth flow, with the
+    lift distances taken from each band cell and from the surface (which differ)."""
     model = swimmers.three_link()
     shapes = tuple(geo.Ellipse(1.0, 0.1) for _ in range(3))
     grid = Grid((96, 64), 1 / 20, [("periodic",) * 2] * 2, origin=(-2.4, -1.6), dtype=jnp.float64)
@@ -138,17 +139,21 @@ def test_window_surface_forces_equal_the_full_grid_integral():
     plan = win.plan_windows(grid, shapes)
     bw = raster.window_masks(grid, plan, shapes, kin.poses, s.t)
     un, bw = raster.window_union(grid, plan, bw)
-    res = raster.window_surface_forces(u, p, grid, plan, bw, un, 0.01, 1.0)
-    got, excess = res[:4], res.excess
-    assert res.deformation_power_pressure is None  # no body deforms
-    assert np.all(np.asarray(excess) == 0)  # the static band holds every interface cell
     chi = raster.body_masks(grid, shapes, kin.poses, s.t)
     ref_un = raster.union_of(grid, chi)
     bodies = immersed.Bodies(chi, (), bw.origin)
-    ref = immersed.surface_forces(u, p, bodies, ref_un, grid, 0.01, 1.0)
-    for g_, r_ in zip(got, ref):
-        np.testing.assert_allclose(np.asarray(g_), np.asarray(r_), atol=1e-12 * float(jnp.abs(r_).max()))
-    assert float(jnp.abs(ref[0]).max()) > 1e-3
+    results = {}
+    for origin in immersed.LIFT_ORIGINS:  # samples from each band cell, or from the surface
+        res = raster.window_surface_forces(u, p, grid, plan, bw, un, 0.01, 1.0, lift_origin=origin)
+        got, excess = res[:4], res.excess
+        assert res.deformation_power_pressure is None  # no body deforms
+        assert np.all(np.asarray(excess) == 0)  # the static band holds every interface cell
+        ref = immersed.surface_forces(u, p, bodies, ref_un, grid, 0.01, 1.0, lift_origin=origin)
+        for g_, r_ in zip(got, ref):
+            np.testing.assert_allclose(np.asarray(g_), np.asarray(r_), atol=1e-12 * float(jnp.abs(r_).max()))
+        assert float(jnp.abs(ref[0]).max()) > 1e-3
+        results[origin] = np.asarray(ref[0])
+    assert np.abs(results["surface"] - results["band"]).max() > 1e-3 * np.abs(results["band"]).max()
 
 
 def _oscillating_ellipse(x0):

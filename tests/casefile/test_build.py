@@ -68,6 +68,7 @@ chunk = 25
 advection = "upwind"
 time_scheme = "rk3"
 mask_shift = 0.5
+lift_origin = "surface"
 """
 
 
@@ -116,7 +117,8 @@ def test_two_d_case_builds_every_kind():
     assert [(a.kind, b.kind) for a, b in g.bcs] == [("inflow", "outflow"), ("noslip", "slip")]
     np.testing.assert_allclose(g.bcs[0][0].velocity, [0.1, 0.0])
     assert (s.dt, s.n_steps, s.chunk, s.period) == (0.001, 500, 25, None)
-    assert (s.config.advection, s.config.time_scheme, s.config.mask_shift) == ("upwind", "rk3", 0.5)
+    assert (s.config.advection, s.config.time_scheme, s.config.mask_shift, s.config.lift_origin) == (
+        "upwind", "rk3", 0.5, "surface")
     assert s.body_length == 0.5 and float(s.flow.rho) == 1000.0
 
 

@@ -60,6 +60,7 @@ def test_minimal_case_is_valid():
     ({"domain.precision": "float16"}, "domain.precision = 'float16': expected one of 'float32' or 'float64'"),
     ({"units": "metric"}, "units = 'metric': expected one of 'SI' or 'case'"),
     ({"solver.mask_shift": 2.0}, "solver.mask_shift = 2.0: expected"),
+    ({"solver.lift_origin": "wall"}, "solver.lift_origin = 'wall': expected one of 'band' or 'surface'"),
     ({"output.period_snapshots": -1}, "output.period_snapshots = -1: expected a number >= 0"),
     ({"output.period_snapshots": 2.5}, "output.period_snapshots = 2.5: expected an integer"),
     ({"output.period_snapshts": 5}, "output.period_snapshts: unknown key; did you mean 'period_snapshots'?"),

@@ -230,6 +230,8 @@ def _assert_benchmark_refuses(script, args, says):
     ("eel_segments.py", ["--segments", "16,1"], "--segments: expected at least 2 links, got 1"),
     ("self_propelled.py", ["--conversion", "arc_length"], "--conversion applies to --case carling-eel"),
     ("energy_balance.py", ["--mask-shift", "2"], "--mask-shift: mask_shift must be between 0 and 1.5 cells, got 2.0"),
+    ("energy_balance.py", ["--lift-origin", "wall"], "--lift-origin: unknown lift origin 'wall'; valid: band, surface"),
+    ("energy_balance.py", ["--advection", "weno"], "--advection: unknown advection scheme 'weno'; valid: quick"),
 ])
 def test_drag_and_plate_benchmarks_bad_input(script, args, says):
     """The benchmark scripts (``benchmarks/pufferfish_drag.py``, ``thin_plate.py``,

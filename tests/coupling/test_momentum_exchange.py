@@ -14,7 +14,7 @@ import pytest
 from finray import coupling, power
 from finray.bodies import geometry as geo
 from finray.cases.oscillating_cylinder import _fit, stokes_coefficients
-from finray.fluid import flow
+from finray.fluid import flow, immersed
 from finray.fluid.grid import Grid
 from finray.mbd import Body, build_model, inertia, initial_state
 from finray.mbd.model import Base
@@ -108,7 +108,8 @@ def test_torque_on_a_spinning_cylinder_is_the_exact_couette_torque():
     after 5 / omega; the control surface 2 cells outside the body gives 1.0026. The lifted-surface
     moment is low, 0.862 (docs/power.md: its strain-rate samples from the band's inner cells fall
     in the penalised layer, and its extrapolation misses the strain's curvature); only its sign
-    and size are checked here."""
+    and size are checked here, and that the samples taken from the surface
+    (``StepConfig.lift_origin = "surface"``) raise it to about 0.9."""
     a, w, re, b, n = 1.0, 1.0, 10.0, 8.0, 8
     nu = w * a * a / re
     base = Base(modes={"x": "fixed", "y": "fixed", "angle": "prescribed"}, laws={"angle": Linear(w)})
@@ -143,3 +144,17 @@ def test_torque_on_a_spinning_cylinder_is_the_exact_couette_torque():
     X, Y = grid.cell_centers()
     _, M, _ = control_surface_forces(cs.fluid.u, cs.fluid.p, jnp.hypot(X, Y) - a, (0.0, 0.0), grid, nu, delta=2.0)
     assert 1.0079 - 0.01 < -float(M) / exact < 1.0159 + 0.01, float(M) / exact
+    # the lifted surface with its samples taken from the surface instead of from each band cell
+    # (StepConfig.lift_origin = "surface"): closer to the exact torque, the rest being the
+    # quadratic extrapolation of the strain's 1/r^2 profile (docs/power.md)
+    chi = immersed.mask_from_sdf(jnp.hypot(X, Y) - a, h)
+    bodies = immersed.make_bodies(grid, [chi], [grid.zeros_velocity()], [(0.0, 0.0)])
+    un = immersed.union(bodies, grid)
+    torque = {o: -float(sum(immersed.surface_forces(cs.fluid.u, cs.fluid.p, bodies, un, grid, nu,
+                                                    lift_origin=o)[2:])[0]) / exact
+              for o in immersed.LIFT_ORIGINS}
+    assert abs(torque["band"] - surface) < 0.01, (torque, surface)  # the step's own surface integral
+    # measured 0.905 against 0.862; the same samples placed with the exact signed distance give
+    # 0.904, and the exact strain's quadratic extrapolation from 2, 3, 4 cells to a radius of
+    # 8 cells 0.942 (the rest, 4%, is the penalised layer in the samples)
+    assert 0.88 < torque["surface"] < 0.93 and torque["surface"] > torque["band"] + 0.03, torque

@@ -51,6 +51,8 @@ def test_unknown_scheme_names():
     for bad in (-0.5, 2.0, float("nan")):
         with pytest.raises(FluidError, match=r"mask_shift must be between 0 and 1\.5 cells, got"):
             flow.StepConfig(mask_shift=bad)
+    with pytest.raises(FluidError, match="unknown lift origin 'wall'; valid: band, surface"):
+        flow.StepConfig(lift_origin="wall")
 
 
 def _position(msg):

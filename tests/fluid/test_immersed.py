@@ -29,6 +29,28 @@ def test_mask_from_sdf_values_and_area():
     np.testing.assert_allclose(chi.sum() * g.h ** 2, np.pi, rtol=2e-3)
 
 
+def test_surface_distance_inverts_the_mask():
+    """``surface_distance`` recovers the signed distance (cells) from the mask on its band, for
+    masks moved inward by 0, 0.5 and 1 cells, to 1e-9 in float64; off the band it is clipped to
+    the band's edge (to the bisection's 2^-19); its derivative with respect to the mask is the inverse mollifier's."""
+    s = jnp.linspace(-2.5, 2.5, 101, dtype=jnp.float64)  # signed distance in cells (h = 1)
+    for shift in (0.0, 0.5, 1.0):
+        chi = immersed.mask_from_sdf(s, 1.0, shift=shift)
+        d = np.asarray(immersed.surface_distance(chi, shift))
+        band = np.abs(np.asarray(s) + shift) < 0.999
+        assert band.sum() > 30
+        np.testing.assert_allclose(d[band], np.asarray(s)[band], atol=1e-9)
+        np.testing.assert_allclose(d[~band], np.clip(np.asarray(s)[~band] + shift, -1, 1) - shift,
+                                   atol=1e-5)  # the bisection's resolution where H' vanishes
+        np.testing.assert_allclose(np.asarray(immersed.lift_offset(chi, "surface", shift)), -d)
+        assert np.all(np.asarray(immersed.lift_offset(chi, "band")) == 0)
+    c = 0.3
+    fd = (immersed.surface_distance(c + 1e-6) - immersed.surface_distance(c - 1e-6)) / 2e-6
+    np.testing.assert_allclose(float(jax.grad(immersed.surface_distance)(c)), float(fd), rtol=1e-6)
+    with pytest.raises(FluidError, match="unknown lift origin"):
+        immersed.lift_offset(chi, "wall")
+
+
 def test_rigid_velocity_is_discretely_solenoidal():
     g = Grid((16, 12, 10), 0.1, [("periodic",) * 2, ("noslip",) * 2, ("outflow",) * 2], dtype=jnp.float64)
     u = immersed.rigid_velocity(g, (0.8, 0.6, 0.5), (1.0, -2.0, 0.5), omega=(0.3, -1.1, 2.0))

@@ -534,7 +534,7 @@ def _continued_sample(sample, F, coords, start, grid: Grid, pairs):
 
 
 def window_surface_forces(u, p, grid: Grid, plan: win.WindowPlan, bw: BodyWindows, un: immersed.Union,
-                          nu, rho=1.0, lift=(2.0, 3.0)):
+                          nu, rho=1.0, lift=(2.0, 3.0), lift_origin: str = "band", shift=0.0):
     """Pressure and viscous force and moment (about each body origin) per body, in windows.
 
     The surface-stress integral of :func:`finray.fluid.immersed.surface_forces` (methods.md
@@ -550,7 +550,8 @@ def window_surface_forces(u, p, grid: Grid, plan: win.WindowPlan, bw: BodyWindow
     small), and where bodies deform (``bw.deformation``) the power of the pressure and viscous
     tractions on each body's deformation velocity, ``P_def = sum f_c . u_def,c`` (nb,), ``u_def``
     at the band cells the mean of the two faces either side (``methods.md`` 3.3: the deformation
-    term of ``P_h``); ``None`` otherwise.
+    term of ``P_h``); ``None`` otherwise. ``lift_origin``, ``shift``: where the lift distances are
+    measured from (:func:`finray.fluid.immersed.lift_offset`: each band cell, or the surface).
     """
     d, h, nb = grid.ndim, grid.h, plan.count
     ls = immersed.lift_points(lift)
@@ -575,10 +576,11 @@ def window_surface_forces(u, p, grid: Grid, plan: win.WindowPlan, bw: BodyWindow
     g = jnp.take_along_axis(gchi, cells[..., None], axis=1)
     norm = jnp.sqrt(jnp.sum(g ** 2, axis=-1, keepdims=True))
     n = -g / jnp.where(norm > 0, norm, 1.0)
+    off = immersed.lift_offset(jnp.take_along_axis(chi.reshape(nb, -1), cells, axis=1), lift_origin, shift)
     ij = jnp.unravel_index(cells, plan.size)
     pos = [ij[a].astype(dt_) + (pl.start[:, a] - po.start[:, a]).astype(dt_)[:, None] for a in range(d)]
     sample = jax.vmap(partial(_bilinear, shape=plan.outer))
-    samples = [_continued_sample(sample, F, [pos[a] + delta * n[..., a] for a in range(d)], po.start, grid, pairs)
+    samples = [_continued_sample(sample, F, [pos[a] + (delta + off) * n[..., a] for a in range(d)], po.start, grid, pairs)
                for delta in ls]
     # extrapolated to the surface: the pressure linearly through the first two samples, the
     # rate of strain quadratically through all (one weighted sum over the stacked samples, with

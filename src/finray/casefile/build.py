@@ -254,7 +254,7 @@ def build_setup(spec: S.CaseSpec) -> CoupledSetup:
     if n_steps < 1:
         raise CaseError(f"time: the run is {n_steps} steps long; expected at least one step of dt = {dt:.6g}")
     config = flow.StepConfig(advection=spec.solver.advection, time_scheme=spec.solver.time_scheme,
-                             mask_shift=spec.solver.mask_shift)
+                             mask_shift=spec.solver.mask_shift, lift_origin=spec.solver.lift_origin)
     follow = None if spec.domain.follow is None else tuple(spec.domain.follow)
     symmetry = tuple(spec.domain.symmetry or ())
     if symmetry:  # the names and faces checked here, with the field named; the bodies at the start of the run

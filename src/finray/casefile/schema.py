@@ -535,6 +535,9 @@ class SolverSpec(Section):
     mask_shift: float = Field(0.0, ge=0.0, le=1.5, description=(
         "cells by which the bodies' mask transition moves inward (0: the mask's 1/2 level on the "
         "surface; about 1 offsets the extra thickness the penalised band adds, docs/coupling.md)"))
+    lift_origin: Literal["band", "surface"] = Field("band", description=(
+        "where the surface-stress outputs sample the fluid: 'band', 2, 3 and 4 cells out from each "
+        "cell of the mask's band; 'surface', as far out from the surface point nearest it (docs/power.md)"))
 
 
 class OutputSpec(Section):

@@ -588,13 +588,14 @@ def _flows() -> list[_Flow]:
     from finray.fluid import validation as V
     from finray.fluid.advection import SCHEMES
     from finray.fluid.flow import CFL_MAX
+    from finray.fluid.immersed import LIFT_ORIGINS
 
     def tg(fn):
         return lambda p, progress, **_: fn(quick=p["quick"])
 
     cavity = {"n": 128, "t_end": 20.0, "precision": "float32"}
     cav_check = _check("cavity", positive=("t_end",), whole=("n",), choices={"precision": PRECISIONS})
-    pen = {"penalisation": "stage", "band_time": 0.2}
+    pen = {"penalisation": "stage", "band_time": 0.2, "lift_origin": "band"}
     re40 = {"res": 20, "t_end": 30.0, "lx": 16.0, "ly": 12.0, "precision": "float32", **pen}
     re100 = {"res": 20, "t_end": 150.0, "lx": 28.0, "ly": 16.0, "upstream": 12.0, "advection": "central",
              "cfl": 0.3, "precision": "float32", **pen}
@@ -616,32 +617,37 @@ def _flows() -> list[_Flow]:
         _Flow("cylinder-re40", "fixed circular cylinder at Re = 40: drag and recirculation length", re40, {"res": 10},
               lambda p, progress, **r: V.cylinder_re40(res=p["res"], lx=p["lx"], ly=p["ly"], t_end=p["t_end"],
                                                        dtype=_dtype(p), progress=progress, series=True,
-                                                       **_penalty(p), **r),
+                                                       lift_origin=p["lift_origin"], **_penalty(p), **r),
               fields=True,
               validate=_check("cylinder-re40", positive=("t_end", "lx", "ly", "band_time"), whole=("res",),
-                              choices={"precision": PRECISIONS, "penalisation": PENALISATIONS},
+                              choices={"precision": PRECISIONS, "penalisation": PENALISATIONS,
+                                       "lift_origin": LIFT_ORIGINS},
                               at_least=_resolved)),
         _Flow("cylinder-re100", "fixed circular cylinder at Re = 100: Strouhal number, drag, lift", re100,
               {"res": 8, "t_end": 60.0},
               lambda p, progress, **r: V.cylinder_re100(res=p["res"], t_end=p["t_end"], lx=p["lx"], ly=p["ly"],
                                                         upstream=p["upstream"], advection=p["advection"],
                                                         cfl=p["cfl"], dtype=_dtype(p), progress=progress,
-                                                        series=True, **_penalty(p), **r),
+                                                        series=True, lift_origin=p["lift_origin"], **_penalty(p),
+                                                        **r),
               fields=True,
               validate=_check("cylinder-re100", positive=("t_end", "lx", "ly", "upstream", "cfl", "band_time"),
                               whole=("res",),
-                              choices={"precision": PRECISIONS, "advection": SCHEMES, "penalisation": PENALISATIONS},
+                              choices={"precision": PRECISIONS, "advection": SCHEMES, "penalisation": PENALISATIONS,
+                                       "lift_origin": LIFT_ORIGINS},
                               at_most={"cfl": CFL_MAX}, at_least=_resolved)),
         _Flow("sphere-re100", "fixed sphere at Re = 100 (3D): drag against the Clift-Grace-Weber correlation "
               "(computed in a quarter of the domain, two symmetry planes)", sphere, {"res": 6, "t_end": 15.0},
               lambda p, progress, **r: V.sphere_re100(res=p["res"], t_end=p["t_end"], lx=p["lx"], lyz=p["lyz"],
                                                       upstream=p["upstream"], advection=p["advection"],
                                                       quarter=p["quarter"], dtype=_dtype(p), progress=progress,
-                                                      series=True, **_penalty(p), **r),
+                                                      series=True, lift_origin=p["lift_origin"], **_penalty(p),
+                                                      **r),
               fields=True,
               validate=_check("sphere-re100", positive=("t_end", "lx", "lyz", "upstream", "band_time"),
                               whole=("res",),
-                              choices={"precision": PRECISIONS, "advection": SCHEMES, "penalisation": PENALISATIONS},
+                              choices={"precision": PRECISIONS, "advection": SCHEMES, "penalisation": PENALISATIONS,
+                                       "lift_origin": LIFT_ORIGINS},
                               at_least=_resolved)),
     ]
 
@@ -661,6 +667,8 @@ NOTES = {
     "precision": "float32 or float64",
     "penalisation": "stage (each stage imposes the solid fraction) or timed (a steady state independent of dt)",
     "band_time": "with penalisation = timed: the interface band's relaxation time, in h/U",
+    "lift_origin": ("where the surface-stress drag samples the fluid: band (2, 3, 4 cells out from each band cell) "
+                    "or surface (as far out from the surface; docs/power.md)"),
     "quick": "the coarse, short version of the convergence study",
 }
 _CAVITY_NOTES = {"t_end": "simulated time, in side lengths / lid speed"}

@@ -87,7 +87,9 @@ class StepConfig:
     |u| ~ 1 at the cost of one gradient; in float64 none; an integer: that many refinement
     solves, no warm start); ``mask_shift``: cells by which the coupled bodies' mask transition
     is moved inward (:func:`finray.fluid.immersed.mask_from_sdf`, 0 to 1.5; 0 puts the mask's
-    1/2 level on the surface).
+    1/2 level on the surface); ``lift_origin``: where the lift distances are measured from,
+    ``"band"`` (each band cell) or ``"surface"`` (the surface point nearest each band cell, found
+    from the mask, :func:`finray.fluid.immersed.lift_offset`).
 
     Two options of bodies with prescribed motion (:func:`step`; a coupled run refuses them),
     which together make the steady state of a penalised flow independent of ``dt``
@@ -102,6 +104,7 @@ class StepConfig:
     time_scheme: str = "rk2"
     lam: float = math.inf
     lift: tuple = (2.0, 3.0)
+    lift_origin: str = "band"
     refine: int | None = None
     mask_shift: float = 0.0
     band_time: float | None = None
@@ -114,6 +117,8 @@ class StepConfig:
             raise FluidError(f"unknown time scheme {self.time_scheme!r}; valid: {', '.join(TIME_SCHEMES)}")
         if not self.lam > 0:
             raise FluidError(f"penalisation factor lam must be positive (inf allowed), got {self.lam}")
+        if self.lift_origin not in immersed.LIFT_ORIGINS:
+            raise FluidError(f"unknown lift origin {self.lift_origin!r}; valid: {', '.join(immersed.LIFT_ORIGINS)}")
         if not 0.0 <= self.mask_shift <= 1.5:
             raise FluidError(f"mask_shift must be between 0 and 1.5 cells, got {self.mask_shift}")
         if self.band_time is not None:
@@ -453,7 +458,8 @@ def step(state: FlowState, dt, grid: Grid, prm: FlowParams, bodies: immersed.Bod
         if bodies_prev is not None:
             dF, dM = _internal_momentum_rate(bodies, bodies_prev, grid, dt, prm.rho)
             Fpen, Mpen = Fpen + dF, Mpen + dM
-        Fp, Fv, Mp, Mv = immersed.surface_forces(v, p, bodies, un, grid, prm.nu, prm.rho, config.lift)
+        Fp, Fv, Mp, Mv = immersed.surface_forces(v, p, bodies, un, grid, prm.nu, prm.rho, config.lift,
+                                                 config.lift_origin)
         forces = immersed.Forces(Fp, Fv, Fpen, Mp, Mv, Mpen)
     new = FlowState(v, p, state.t + dt)
     return new, StepInfo(new.t, _max_abs(v), st.max_div, forces)

@@ -26,6 +26,7 @@ __all__ = [
     "Bodies", "Forces", "mask_from_sdf", "rigid_velocity", "make_bodies", "validate_bodies", "symmetry_faces",
     "continue_across_slip_faces", "odd_factor",
     "union", "penalize", "divergence_source", "surface_forces", "lift_points", "extrapolation_weights", "extrapolate_to_surface",
+    "LIFT_ORIGINS", "surface_distance", "lift_offset",
     "penalty_forces",
 ]
 
@@ -377,7 +378,47 @@ def odd_factor(odd: dict, b: int, c: int):
     return f
 
 
-def surface_forces(u, p, bodies: Bodies, un: Union, grid: Grid, nu, rho=1.0, lift=(2.0, 3.0)):
+LIFT_ORIGINS = ("band", "surface")
+
+
+def surface_distance(chi, shift=0.0, width: float = 1.0):
+    """Signed distance (cells, positive outside) from a cell centre to the body surface, recovered
+    from the mask ``chi`` of :func:`mask_from_sdf` itself.
+
+    On the band (``0 < chi < 1``) the mollified Heaviside is inverted,
+    ``H(s) = (1 + s + sin(pi s)/pi)/2 = 1 - chi`` for ``s`` in ``[-1, 1]`` (bisection to 2^-20,
+    then one Newton step, which carries the derivative ``ds/dchi = -1/H'(s)``); the distance is
+    ``width s - shift``, the mask's transition having been moved ``shift`` cells inward. Off the
+    band it is clipped to ``±width - shift``.
+    """
+    target = 1.0 - jnp.clip(chi, 0.0, 1.0)
+    H = lambda s: 0.5 * (1.0 + s + jnp.sin(np.pi * s) / np.pi)  # noqa: E731
+    lo, hi = -jnp.ones_like(target), jnp.ones_like(target)
+    for _ in range(20):
+        mid = 0.5 * (lo + hi)
+        below = H(mid) < target
+        lo, hi = jnp.where(below, mid, lo), jnp.where(below, hi, mid)
+    s0 = jax.lax.stop_gradient(0.5 * (lo + hi))
+    slope = 0.5 * (1.0 + jnp.cos(np.pi * s0))
+    s = s0 + jnp.where(slope > 1e-3, (target - H(s0)) / jnp.where(slope > 1e-3, slope, 1.0), 0.0)
+    return width * jnp.clip(s, -1.0, 1.0) - shift
+
+
+def lift_offset(chi, origin: str = "band", shift=0.0):
+    """Distance (cells, along the outward normal) added to each lift distance of a band cell whose
+    mask is ``chi``: ``"band"``, 0 (the samples are taken from each band cell, the lifted surface of
+    Verma et al. 2017); ``"surface"``, minus the cell's :func:`surface_distance`, so that the samples
+    lie at the lift distances from the surface point nearest the cell, and the extrapolation gives
+    the stress on the surface itself, the same for every cell across the band."""
+    if origin == "band":
+        return jnp.zeros_like(chi)
+    if origin == "surface":
+        return -surface_distance(chi, shift)
+    raise FluidError(f"unknown lift origin {origin!r}; valid: {', '.join(LIFT_ORIGINS)}")
+
+
+def surface_forces(u, p, bodies: Bodies, un: Union, grid: Grid, nu, rho=1.0, lift=(2.0, 3.0),
+                   lift_origin: str = "band", shift=0.0):
     """Pressure and viscous force and moment per body from the surface-stress integral.
 
     ``F_p = sum_c omega_k p^fluid grad(chi) h^d`` and
@@ -393,10 +434,13 @@ def surface_forces(u, p, bodies: Bodies, un: Union, grid: Grid, nu, rho=1.0, lif
     samples (wall pressure from fluid probes along the normal, as sharp-interface immersed-boundary
     methods take it, e.g. Mittal et al. 2008, J. Comput. Phys. 227, 4825).  Measured effect (drag
     and added mass closer to their references; potential added mass and lift amplitude higher):
-    docs/fluid.md.
+    docs/fluid.md. ``lift_origin``, ``shift``: where the distances are measured from
+    (:func:`lift_offset`; ``"band"``, each band cell, the default; ``"surface"``, the surface point
+    nearest each cell, from the mask transition moved ``shift`` cells inward).
     """
     d, h = grid.ndim, grid.h
     ls = lift_points(lift)
+    off = lift_offset(un.chi, lift_origin, shift)
     gchi = jnp.stack([_central(un.chi, a, grid) for a in range(d)], axis=-1)  # (*cells, d)
     norm = jnp.sqrt(jnp.sum(gchi ** 2, axis=-1, keepdims=True))
     n = -gchi / jnp.where(norm > 0, norm, 1.0)
@@ -406,7 +450,7 @@ def surface_forces(u, p, bodies: Bodies, un: Union, grid: Grid, nu, rho=1.0, lif
     def sample(delta):
         """Pressure and strain rate at ``delta`` cells along the normal from every cell (continued
         across the slip faces, which a body cut by a symmetry plane samples beyond)."""
-        coords, odd = continue_across_slip_faces([idx[a] + delta * n[..., a] for a in range(d)], grid)
+        coords, odd = continue_across_slip_faces([idx[a] + (delta + off) * n[..., a] for a in range(d)], grid)
         at = lambda f: map_coordinates(f, coords, order=1, mode="nearest")  # noqa: E731
         Ds = {(a, b): at(D[a, b]) * odd_factor(odd, a, b) for a in range(d) for b in range(a, d)}  # D is symmetric
         return at(p), jnp.stack([jnp.stack([Ds[min(a, b), max(a, b)] for b in range(d)]) for a in range(d)])

@@ -133,7 +133,7 @@ def cavity(re: float = 100.0, quick: bool = False, n: int | None = None, t_end: 
 def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0, ly: float = 12.0,
                   t_end: float = 30.0, dtype=jnp.float32, progress=None, series: bool = False,
                   band_time: float | None = None, pressure_guess: bool = False, start: Restart | None = None,
-                  on_chunk: Callable | None = None, chunk: int = 200):
+                  on_chunk: Callable | None = None, chunk: int = 200, lift_origin: str = "band"):
     """Fixed cylinder D = 1, uniform inflow U = 1 at Re = 40; steady drag and recirculation length.
 
     Inflow on x-, convective outflow on x+, slip walls on y+- (blockage D/ly); cylinder at
@@ -145,6 +145,7 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
     ``band_time``, ``pressure_guess``: the penalisation options of ``flow.StepConfig`` that make
     this steady flow independent of ``dt`` (docs/fluid.md). ``on_chunk(Restart, ChunkOutputs)`` is called after
     each chunk; ``start``, a :class:`Restart` of the same set-up, resumes the run from it.
+    ``lift_origin``: where the surface stress's lift distances start (``flow.StepConfig``).
     """
     res = res or (10 if quick else 20)
     D, h = 1.0, 1.0 / res
@@ -155,7 +156,7 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
     chi = immersed.mask_from_sdf(jnp.sqrt((X - xc[0]) ** 2 + (Y - xc[1]) ** 2) - D / 2, h)
     b = immersed.make_bodies(g, [chi], [g.zeros_velocity()], [xc])
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1))))
-    config = flow.StepConfig(band_time=band_time, pressure_guess=pressure_guess)
+    config = flow.StepConfig(band_time=band_time, pressure_guess=pressure_guess, lift_origin=lift_origin)
     series_of = partial(_drag_series, scale=0.5 * D)
     st, hist, wall, run = _simulate(st, g, flow.params(g, 1.0 / 40.0), t_end, progress, start, on_chunk,
                                     series_of, partial(final_field, g=g, chi=chi), cfl=0.3, chunk=chunk, bodies=b,
@@ -180,6 +181,7 @@ def cylinder_re40(quick: bool = False, res: int | None = None, lx: float = 16.0,
            "cd_viscous": cd["viscous"], "cd_momentum_exchange": cd["penalty"],
            "cd_control_surface": 2.0 * float(f_cs[0]) / D, "cl_mean": cl,
            "recirculation_length": float((xr - xc[0] - D / 2) / D), "res": res, **_penalisation(config),
+           "lift_origin": lift_origin,
            "steps": steps,
            "max_divergence": max(float(np.max(i.max_div)) for i in hist),
            "ns_per_cell_step": wall / max(run, 1) / g.ncells * 1e9}
@@ -359,7 +361,8 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
                    t_end: float | None = None, dtype=jnp.float32, mask_shift: float = 0.0,
                    upstream: float = 12.0, advection: str = "central", cfl: float = 0.3, progress=None,
                    series: bool = False, band_time: float | None = None, pressure_guess: bool = False,
-                   start: Restart | None = None, on_chunk: Callable | None = None, chunk: int = 400):
+                   start: Restart | None = None, on_chunk: Callable | None = None, chunk: int = 400,
+                   lift_origin: str = "band"):
     """Vortex shedding behind a fixed cylinder at Re = 100: Strouhal number, mean drag, lift amplitude.
 
     References (cases.md): mean Cd 1.33-1.40, lift amplitude 0.30-0.35, St 0.164-0.169 (Wu & Shu
@@ -378,7 +381,9 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
     :func:`final_field`). ``band_time``, ``pressure_guess``: the
     penalisation options of ``flow.StepConfig`` that make a steady flow independent of ``dt``.
     ``on_chunk(Restart, ChunkOutputs)`` is called after each chunk; ``start``, a :class:`Restart` of the same
-    set-up, resumes the run from it.
+    set-up, resumes the run from it. ``lift_origin``: where the surface stress's lift distances
+    start (``flow.StepConfig``; ``"surface"`` measures them from the mask's 1/2 level, which
+    ``mask_shift`` moves inward).
     """
     res = res or (8 if quick else 20)
     t_end = t_end or (60.0 if quick else 150.0)
@@ -392,7 +397,8 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
     X, Y = g.face_centers(1)
     bump = 0.2 * jnp.exp(-((X - xc[0] - 1.5) ** 2 + (Y - xc[1]) ** 2))
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), bump))
-    config = flow.StepConfig(advection=advection, band_time=band_time, pressure_guess=pressure_guess)
+    config = flow.StepConfig(advection=advection, band_time=band_time, pressure_guess=pressure_guess,
+                             lift_origin=lift_origin)
     st, hist, wall, run = _simulate(st, g, flow.params(g, 1.0 / 100.0), t_end, progress, start, on_chunk,
                                     partial(_force_series, scale=0.5 * D), partial(final_field, g=g, chi=b.chi[0]),
                                     cfl=cfl, chunk=chunk, bodies=b, config=config)
@@ -410,7 +416,7 @@ def cylinder_re100(quick: bool = False, res: int | None = None, lx: float = 28.0
            "cl_amplitude": float(0.5 * (cl.max() - cl.min())),
            "cl_amplitude_momentum_exchange": float(0.5 * (cl_x.max() - cl_x.min())),
            "strouhal": st_num, "res": res, "domain": [lx, ly], "upstream": upstream,
-           "advection": advection, **_penalisation(config), "steps": steps,
+           "advection": advection, **_penalisation(config), "lift_origin": lift_origin, "steps": steps,
            "max_divergence": max(float(np.max(i.max_div)) for i in hist),
            "ns_per_cell_step": wall / max(run, 1) / g.ncells * 1e9}
     if series:
@@ -423,7 +429,7 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
                  t_end: float | None = None, dtype=jnp.float32, quarter: bool = False, progress=None,
                  upstream: float = 3.0, advection: str = "central", series: bool = False,
                  band_time: float | None = None, pressure_guess: bool = False, start: Restart | None = None,
-                 on_chunk: Callable | None = None, chunk: int = 200):
+                 on_chunk: Callable | None = None, chunk: int = 200, lift_origin: str = "band"):
     """Fixed sphere at Re = 100 (steady axisymmetric wake): drag against the correlation of Clift,
     Grace & Weber (1978), Cd = 24/Re (1 + 0.1935 Re^0.6305) = 1.087 for 20 <= Re <= 260.
 
@@ -442,7 +448,8 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
     coefficients of every step (:func:`_force_series`, on the whole sphere's frontal area) and
     the final flow of the computed box (``"field"``, :func:`final_field`).
     ``band_time``, ``pressure_guess``: the penalisation options of ``flow.StepConfig``;
-    ``start``, ``on_chunk``: resume from and report a :class:`Restart` (:func:`cylinder_re100`).
+    ``start``, ``on_chunk``: resume from and report a :class:`Restart` (:func:`cylinder_re100`);
+    ``lift_origin``: where the surface stress's lift distances start (``flow.StepConfig``).
     """
     res = res or (6 if quick else 10)
     t_end = t_end or (15.0 if quick else 25.0)
@@ -455,7 +462,8 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
     b = immersed.make_bodies(g, [_disk_or_ball(g, xc, D / 2)], [g.zeros_velocity()], [xc])
     st = flow.initial_state(g, (jnp.ones(g.face_shape(0)), jnp.zeros(g.face_shape(1)),
                                 jnp.zeros(g.face_shape(2))))
-    config = flow.StepConfig(advection=advection, band_time=band_time, pressure_guess=pressure_guess)
+    config = flow.StepConfig(advection=advection, band_time=band_time, pressure_guess=pressure_guess,
+                             lift_origin=lift_origin)
     area = np.pi * D ** 2 / 4 / copies
     series_of = partial(_drag_series, scale=0.5 * area)  # cd only: a quarter's y force is not a lift
     st, hist, wall, run = _simulate(st, g, flow.params(g, 1.0 / 100.0), t_end, progress, start, on_chunk,
@@ -474,6 +482,7 @@ def sphere_re100(quick: bool = False, res: int | None = None, lx: float = 10.0, 
     out = {"cd_mean": cd, "cd_by_time": history, "cd_pressure": cdp, "cd_viscous": cd - cdp,
            "cd_momentum_exchange": cdx, "cd_clift_grace_weber": ref, "res": res, "domain": [lx, lyz, lyz],
            "upstream": upstream, "quarter": quarter, "advection": advection, **_penalisation(config),
+           "lift_origin": lift_origin,
            "cells": g.ncells, "steps": steps, "max_divergence": max(float(np.max(i.max_div)) for i in hist),
            "ns_per_cell_step": wall / max(run, 1) / g.ncells * 1e9}
     if series:
