@@ -202,7 +202,11 @@ def swimmer_run():
     grid = Grid((6 * n, 4 * n), 1.0 / n, [("periodic", "periodic")] * 2, origin=(-3.0, -2.0), dtype=jnp.float32)
     prm = flow.params(grid, nu=1 / 200)
     T = 2 * math.pi
-    energy = jax.jit(lambda cs: power.fluid_energy(model, shapes, grid, cs, prm))
+    from finray.fluid import diagnostics
+
+    # the fluid's energy outside the masks, and the whole field's viscous dissipation
+    energy = jax.jit(lambda cs: (power.fluid_energy(model, shapes, grid, cs, prm),
+                                 diagnostics.viscous_dissipation(cs.fluid.u, grid, prm.nu)))
     samples, times = [], []
 
     def record(cs, info):
@@ -211,8 +215,9 @@ def swimmer_run():
 
     _, infos = coupling.simulate_coupled(model, shapes, grid, prm, initial_state(model), T / 500, 750, chunk=10,
                                          callback=record)
-    fe = power.FluidEnergy(*(np.asarray([getattr(s, f) for s in samples]) for f in power.FluidEnergy._fields))
-    return model, shapes, power.stack_infos(infos), fe, np.asarray(times), T
+    fe = power.FluidEnergy(*(np.asarray([getattr(s[0], f) for s in samples]) for f in power.FluidEnergy._fields))
+    eps_field = np.asarray([s[1] for s in samples])
+    return model, shapes, power.stack_infos(infos), fe, np.asarray(times), T, eps_field
 
 
 def test_energy_balance_of_the_swimmer_over_a_period(swimmer_run):
@@ -237,8 +242,9 @@ def test_energy_balance_of_the_swimmer_over_a_period(swimmer_run):
     however under-predicted the added mass of an oscillating cylinder by 25% against Stokes'
     solution, cases/oscillating_cylinder.py). The budget weights the field by 1 - chi while the
     lifted surface lies 2-4 cells out: the two measure the power across different surfaces of the
-    smeared band."""
-    model, shapes, info, fe, times, T = swimmer_run
+    smeared band. The whole field's budget dE_field/dt + 2 mu int D:D (bodies and band included)
+    lies below P_in by the scheme's own loss, between 20 and 45% here."""
+    model, shapes, info, fe, times, T, eps_field = swimmer_run
     cols = power.power_columns(model, shapes, info, period=T)
     s = power.power_summary(model, shapes, info, period=T, columns=cols)
     assert s["P_in"] > 0 and s["P_h"] < 0
@@ -247,6 +253,12 @@ def test_energy_balance_of_the_swimmer_over_a_period(swimmer_run):
     t_end = float(cols["t"][-1])
     fl = power.fluid_power(fe, times, t_end - T, t_end)
     assert abs(fl["P_fluid"] / -s["P_h"] - 1) < 0.25, (fl, s["P_h"])
+    # the whole field's budget (bodies included, no weighting) is below P_in by the scheme's own
+    # loss, positive (measured 33% here; 6.2% at a/128, falling at first order, docs/power.md)
+    whole = power.fluid_power(fe._replace(kinetic=fe.total_kinetic, dissipation=eps_field), times, t_end - T, t_end)
+    loss = 1 - whole["P_fluid"] / s["P_in"]
+    assert 0.2 < loss < 0.45, (whole, s["P_in"])
+    assert whole["dissipation"] > fl["dissipation"]  # the band's cells add their share
     # the energy-residual column closes the body balance row by row with the same shortfall
     win = power.period_window(cols["t"], T)
     assert np.isclose(-np.mean(cols["energy_residual"][win]) / s["P_in"], s["energy_balance"], atol=0.02)
@@ -263,7 +275,7 @@ def test_inverse_dynamics_torque_against_the_projection_torque(swimmer_run):
     and 0.94/0.94 at a/16, 24, 32, 48 and 128, rising towards 1: asserted between 0.6 and 0.9.
     The inverse-dynamics force on the free base (should vanish) is 8% of the rms hydrodynamic
     force on the bodies: asserted below 15%."""
-    model, shapes, info, fe, times, T = swimmer_run
+    model, shapes, info, fe, times, T, _ = swimmer_run
     W = power.hydrodynamic_wrenches(model, shapes, info.forces).total
     tau_id, base = power.inverse_dynamics_torques(model, info.state, W)
     win = power.period_window(np.asarray(info.state.t), T)
