@@ -186,11 +186,11 @@ def _select(st, sl):
 # ------------------------------------------------------------------------- the coupled swimmer
 
 
-@pytest.fixture(scope="module")
-def swimmer_run():
+def _swimmer(re: float, steps_per_period: int):
     """Three-link swimmer (links of aspect ratio 4: 6 cells thick at a/24, so that the surface
-    stresses are resolved), Re = 200, density ratio 1, periodic 6a x 4a box, T/500, 1.5 periods:
-    the last period is analysed after half a period of start-up."""
+    stresses are resolved) at Reynolds number ``re``, density ratio 1, periodic 6a x 4a box,
+    T/``steps_per_period``, 1.5 periods: the last period is analysed after half a period of
+    start-up."""
     from finray import coupling
     from finray.bodies import geometry as geo
     from finray.fluid import flow
@@ -200,7 +200,7 @@ def swimmer_run():
     model = swimmers.three_link(aspect=aspect)
     shapes = tuple(geo.Ellipse(1.0, 1.0 / aspect) for _ in range(3))
     grid = Grid((6 * n, 4 * n), 1.0 / n, [("periodic", "periodic")] * 2, origin=(-3.0, -2.0), dtype=jnp.float32)
-    prm = flow.params(grid, nu=1 / 200)
+    prm = flow.params(grid, nu=1 / re)
     T = 2 * math.pi
     from finray.fluid import diagnostics
 
@@ -213,11 +213,28 @@ def swimmer_run():
         samples.append(energy(cs))
         times.append(float(cs.mbd.t))
 
-    _, infos = coupling.simulate_coupled(model, shapes, grid, prm, initial_state(model), T / 500, 750, chunk=10,
-                                         callback=record)
+    _, infos = coupling.simulate_coupled(model, shapes, grid, prm, initial_state(model), T / steps_per_period,
+                                         3 * steps_per_period // 2, chunk=steps_per_period // 50, callback=record)
     fe = power.FluidEnergy(*(np.asarray([getattr(s[0], f) for s in samples]) for f in power.FluidEnergy._fields))
     eps_field = np.asarray([s[1] for s in samples])
     return model, shapes, power.stack_infos(infos), fe, np.asarray(times), T, eps_field
+
+
+@pytest.fixture(scope="module")
+def swimmer_run():
+    """The swimmer at the paper's Re = 200, T/500."""
+    return _swimmer(200.0, 500)
+
+
+def _scheme_loss(run):
+    """How far the input power exceeds the whole field's budget dE_field/dt + 2 mu int D:D
+    (bodies and band included, no weighting), as a fraction of it, over the last period."""
+    model, shapes, info, fe, times, T, eps_field = run
+    cols = power.power_columns(model, shapes, info, period=T)
+    s = power.power_summary(model, shapes, info, period=T, columns=cols)
+    t_end = float(cols["t"][-1])
+    whole = power.fluid_power(fe._replace(kinetic=fe.total_kinetic, dissipation=eps_field), times, t_end - T, t_end)
+    return 1 - whole["P_fluid"] / s["P_in"], s, whole
 
 
 def test_energy_balance_of_the_swimmer_over_a_period(swimmer_run):
@@ -255,13 +272,29 @@ def test_energy_balance_of_the_swimmer_over_a_period(swimmer_run):
     assert abs(fl["P_fluid"] / -s["P_h"] - 1) < 0.25, (fl, s["P_h"])
     # the whole field's budget (bodies included, no weighting) is below P_in by the scheme's own
     # loss, positive (measured 33% here; 6.2% at a/128, falling at first order, docs/power.md)
-    whole = power.fluid_power(fe._replace(kinetic=fe.total_kinetic, dissipation=eps_field), times, t_end - T, t_end)
-    loss = 1 - whole["P_fluid"] / s["P_in"]
+    loss, _, whole = _scheme_loss(swimmer_run)
     assert 0.2 < loss < 0.45, (whole, s["P_in"])
     assert whole["dissipation"] > fl["dissipation"]  # the band's cells add their share
     # the energy-residual column closes the body balance row by row with the same shortfall
     win = power.period_window(cols["t"], T)
     assert np.isclose(-np.mean(cols["energy_residual"][win]) / s["P_in"], s["energy_balance"], atol=0.02)
+
+
+def test_the_schemes_loss_scales_with_the_cell_over_the_boundary_layer(swimmer_run):
+    """The scheme's own loss (the input power less the whole field's budget, mostly the
+    penalisation's resets of the smeared band) is a first-order error in h over the boundary
+    layer's thickness, which scales as a / sqrt(Re): at the same grid a slower, thicker-layered
+    flow loses less. benchmarks/energy_balance.py (2 periods, docs/power.md) measures at a/24
+    33.0% at Re 200, 22.4% at Re 50 and 10.8% at Re 12.5 (loss / (h sqrt(Re) / a) = 0.56, 0.76,
+    0.73), and at a/64 13.4%, 7.4% and 3.4%; at Re 12.5 the input power itself does not change
+    with the grid (0.1835 to 0.1840 from a/24 to a/64) while the budget rises towards it.
+    Asserted: the same swimmer at Re 12.5 (T/1500, inside the viscous limit) loses between 0.2
+    and 0.5 of what it loses at Re 200 on the same grid (sqrt(12.5 / 200) = 0.25; a loss that
+    did not depend on the flow, such as an error of bookkeeping, would give 1; measured 0.109
+    against 0.334, 0.33)."""
+    loss_200 = _scheme_loss(swimmer_run)[0]
+    loss, s, whole = _scheme_loss(_swimmer(12.5, 1500))
+    assert 0.0 < loss and 0.2 < loss / loss_200 < 0.5, (loss, loss_200, s["P_in"], whole)
 
 
 def test_inverse_dynamics_torque_against_the_projection_torque(swimmer_run):
