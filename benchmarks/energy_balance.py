@@ -16,7 +16,9 @@ period is analysed. Printed per resolution (cells per link length ``a``):
   measures of the power that reaches the fluid);
 * whole field: ``dE_field/dt + 2 mu int D:D`` over the whole momentum field (bodies included,
   no weighting), and how far ``P_in`` exceeds it: what the scheme dissipates besides viscosity
-  (the penalisation's resets of the band, upwinding, the projections);
+  (the penalisation's resets of the band, upwinding, the projections), also in units of
+  ``h sqrt(Re) / a``, the cell over the boundary layer's thickness (0.56-0.77 at Re 12.5, 50
+  and 200, ``docs/power.md``);
 * ``tau_id/tau``: amplitude ratio (least squares) and correlation of the inverse-dynamics
   actuator torque (surface-stress wrenches, finite-difference accelerations) against the
   projection's torque, and the rms of their difference over the rms torque.
@@ -27,7 +29,7 @@ the penalisation dissipates in the smeared interface band (about two cells), a f
 effect in ``h`` relative to the boundary-layer thickness. Run:
 ``python benchmarks/energy_balance.py [--resolutions 16,24,32,48] [--aspect 4] [--periods 2]
 [--mask-shift 1] [--lift-origin surface] [--advection central]``.
-Measured figures (aspect 4 and 10, a/16 to a/48): ``docs/power.md``.
+Measured figures (aspect 4 and 10, a/16 to a/128; ``--re 50`` and ``--re 12.5``): ``docs/power.md``.
 """
 
 from __future__ import annotations
@@ -139,6 +141,8 @@ def main(argv=None):
     p.add_argument("--advection", default="quick", help="the convection scheme (solver.advection): "
                    "'quick' (limited, the default), 'central' or 'upwind'")
     a = p.parse_args(argv)
+    if not a.periods > 1:
+        p.error(f"--periods must exceed 1 (the last period is analysed after a start-up), got {a.periods:g}")
     try:
         flow.StepConfig(advection=a.advection)
     except FinrayError as exc:
@@ -163,7 +167,8 @@ def main(argv=None):
               f"err {100 * r['error']:.1f}%  |  P_fluid {r['P_fluid']:.5f} = dE/dt {r['dE_fluid']:.5f} + eps "
               f"{r['dissipation']:.5f}, vs -P_h {100 * r['fluid_vs_surface']:+.1f}%  |  whole field: "
               f"dE/dt + eps {r['P_field']:.5f} (eps {r['dissipation_field']:.5f}), P_in - that "
-              f"{100 * (r['P_in'] - r['P_field']) / r['P_in']:.1f}% of P_in  |  tau_id/tau "
+              f"{100 * (r['P_in'] - r['P_field']) / r['P_in']:.1f}% of P_in, "
+              f"{(r['P_in'] - r['P_field']) / r['P_in'] / (math.sqrt(a.re) / n):.2f} h sqrt(Re)/a  |  tau_id/tau "
               f"{tb['ratio'][0]:.3f}, {tb['ratio'][1]:.3f} (corr {min(tb['corr']):.4f}, rms diff "
               f"{100 * max(tb['rms']):.1f}%)  U {r['speed']:.4f}  [{r['wall']:.0f} s]", flush=True)
     for r0, r1 in zip(rows, rows[1:]):

@@ -232,6 +232,7 @@ def _assert_benchmark_refuses(script, args, says):
     ("energy_balance.py", ["--mask-shift", "2"], "--mask-shift: mask_shift must be between 0 and 1.5 cells, got 2.0"),
     ("energy_balance.py", ["--lift-origin", "wall"], "--lift-origin: unknown lift origin 'wall'; valid: band, surface"),
     ("energy_balance.py", ["--advection", "weno"], "--advection: unknown advection scheme 'weno'; valid: quick"),
+    ("energy_balance.py", ["--periods", "1"], "--periods must exceed 1 (the last period is analysed after a start-up), got 1"),
 ])
 def test_drag_and_plate_benchmarks_bad_input(script, args, says):
     """The benchmark scripts (``benchmarks/pufferfish_drag.py``, ``thin_plate.py``,
