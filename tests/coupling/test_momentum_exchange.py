@@ -103,9 +103,13 @@ def test_torque_on_a_spinning_cylinder_is_the_exact_couette_torque():
     an exact Navier-Stokes solution at every Re, with the torque T = 4 pi mu omega a^2 R^2 / (R^2 - a^2)
     per unit length (e.g. Landau & Lifshitz, Fluid Mechanics, section 18). The square box lies
     between the circles R = 8 a and R = 8 sqrt(2) a: factors 1.0159 and 1.0079 over the unbounded
-    4 pi mu omega a^2. The moment the coupled dynamics feels (the constraint torque that keeps the
-    rate, by the momentum exchange) must lie there, to the grid's error: measured 1.0102 at a/8
-    after 5 / omega; the control surface 2 cells outside the body gives 1.0026. The lifted-surface
+    4 pi mu omega a^2. That is the box's steady state; the potential vortex the run starts from is
+    the exact steady solution of the unbounded problem, and after 5 / omega the walls' boundary
+    layers have diffused only 0.7 a in, so the torque should be close to the unbounded 1. The
+    bounds below (the box's bracket widened by 0.01) hold either way. The moment the coupled
+    dynamics feels (the constraint torque that keeps the rate, by the momentum exchange):
+    measured 1.0102 at a/8 after 5 / omega (1.0045 and 1.0018 at a/16 and a/32, docs/power.md);
+    the control surface 2 cells outside the body gives 1.0026. The lifted-surface
     moment is low, 0.862 (docs/power.md: its strain-rate samples from the band's inner cells fall
     in the penalised layer, and its extrapolation misses the strain's curvature); only its sign
     and size are checked here, and that the samples taken from the surface
