@@ -62,6 +62,12 @@ class Forces(NamedTuple):
         return self.pressure + self.viscous
 
 
+def _mollified_heaviside(s):
+    """``(1 + s + sin(pi s)/pi)/2`` on ``s`` in ``[-1, 1]``: the mollified Heaviside of
+    :func:`mask_from_sdf` in units of its half-width."""
+    return 0.5 * (1.0 + s + jnp.sin(np.pi * s) / np.pi)
+
+
 def mask_from_sdf(sdf, h: float, width: float = 1.0, dtype=None, shift: float = 0.0):
     """Smoothed Heaviside of a signed distance (negative inside): ``chi = 1 - H_eps(sdf + shift h)``.
 
@@ -73,7 +79,7 @@ def mask_from_sdf(sdf, h: float, width: float = 1.0, dtype=None, shift: float = 
     sdf = jnp.asarray(sdf, dtype) + shift * h
     eps = width * h
     s = jnp.clip(sdf / eps, -1.0, 1.0)
-    return 1.0 - 0.5 * (1.0 + s + jnp.sin(np.pi * s) / np.pi)
+    return 1.0 - _mollified_heaviside(s)
 
 
 def rigid_velocity(grid: Grid, center, velocity, omega=None):
@@ -392,7 +398,7 @@ def surface_distance(chi, shift=0.0, width: float = 1.0):
     band it is clipped to ``±width - shift``.
     """
     target = 1.0 - jnp.clip(chi, 0.0, 1.0)
-    H = lambda s: 0.5 * (1.0 + s + jnp.sin(np.pi * s) / np.pi)  # noqa: E731
+    H = _mollified_heaviside
     lo, hi = -jnp.ones_like(target), jnp.ones_like(target)
     for _ in range(20):
         mid = 0.5 * (lo + hi)
