@@ -143,18 +143,11 @@ def main(argv=None):
     a = p.parse_args(argv)
     if not a.periods > 1:
         p.error(f"--periods must exceed 1 (the last period is analysed after a start-up), got {a.periods:g}")
-    try:
-        flow.StepConfig(advection=a.advection)
-    except FinrayError as exc:
-        p.error(f"--advection: {exc}")
-    try:
-        flow.StepConfig(mask_shift=a.mask_shift)
-    except FinrayError as exc:
-        p.error(f"--mask-shift: {exc}")
-    try:
-        flow.StepConfig(lift_origin=a.lift_origin)
-    except FinrayError as exc:
-        p.error(f"--lift-origin: {exc}")
+    for flag, option in (("--advection", "advection"), ("--mask-shift", "mask_shift"), ("--lift-origin", "lift_origin")):
+        try:
+            flow.StepConfig(**{option: getattr(a, option)})
+        except FinrayError as exc:
+            p.error(f"{flag}: {exc}")
     rows = []
     for n in [int(x) for x in a.resolutions.split(",")]:
         spp = auto_steps_per_period(n, a.aspect, a.re) if a.steps_per_period == "auto" else int(a.steps_per_period)

@@ -228,13 +228,14 @@ def swimmer_run():
 
 def _scheme_loss(run):
     """How far the input power exceeds the whole field's budget dE_field/dt + 2 mu int D:D
-    (bodies and band included, no weighting), as a fraction of it, over the last period."""
+    (bodies and band included, no weighting), as a fraction of it, over the last period; with the
+    power summary, the whole field's budget and the power columns it is computed from."""
     model, shapes, info, fe, times, T, eps_field = run
     cols = power.power_columns(model, shapes, info, period=T)
     s = power.power_summary(model, shapes, info, period=T, columns=cols)
     t_end = float(cols["t"][-1])
     whole = power.fluid_power(fe._replace(kinetic=fe.total_kinetic, dissipation=eps_field), times, t_end - T, t_end)
-    return 1 - whole["P_fluid"] / s["P_in"], s, whole
+    return 1 - whole["P_fluid"] / s["P_in"], s, whole, cols
 
 
 def test_energy_balance_of_the_swimmer_over_a_period(swimmer_run):
@@ -261,9 +262,8 @@ def test_energy_balance_of_the_swimmer_over_a_period(swimmer_run):
     lifted surface lies 2-4 cells out: the two measure the power across different surfaces of the
     smeared band. The whole field's budget dE_field/dt + 2 mu int D:D (bodies and band included)
     lies below P_in by the scheme's own loss, between 20 and 45% here."""
-    model, shapes, info, fe, times, T, eps_field = swimmer_run
-    cols = power.power_columns(model, shapes, info, period=T)
-    s = power.power_summary(model, shapes, info, period=T, columns=cols)
+    fe, times, T = swimmer_run[3:6]
+    loss, s, whole, cols = _scheme_loss(swimmer_run)
     assert s["P_in"] > 0 and s["P_h"] < 0
     assert abs(s["dKE_body_dt"]) < 0.01 * s["P_in"]
     assert 0.0 < s["energy_balance"] < 0.30, s
@@ -272,7 +272,6 @@ def test_energy_balance_of_the_swimmer_over_a_period(swimmer_run):
     assert abs(fl["P_fluid"] / -s["P_h"] - 1) < 0.25, (fl, s["P_h"])
     # the whole field's budget (bodies included, no weighting) is below P_in by the scheme's own
     # loss, positive (measured 33% here; 6.2% at a/128, falling at first order, docs/power.md)
-    loss, _, whole = _scheme_loss(swimmer_run)
     assert 0.2 < loss < 0.45, (whole, s["P_in"])
     assert whole["dissipation"] > fl["dissipation"]  # the band's cells add their share
     # the energy-residual column closes the body balance row by row with the same shortfall
@@ -293,7 +292,7 @@ def test_the_schemes_loss_scales_with_the_cell_over_the_boundary_layer(swimmer_r
     did not depend on the flow, such as an error of bookkeeping, would give 1; measured 0.109
     against 0.334, 0.33)."""
     loss_200 = _scheme_loss(swimmer_run)[0]
-    loss, s, whole = _scheme_loss(_swimmer(12.5, 1500))
+    loss, s, whole, _ = _scheme_loss(_swimmer(12.5, 1500))
     assert 0.0 < loss and 0.2 < loss / loss_200 < 0.5, (loss, loss_200, s["P_in"], whole)
 
 
